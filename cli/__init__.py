@@ -1,0 +1,1 @@
+"""The command-line apps ``sedift-data`` and ``sedift`` (installed as ``sedift_cli``)."""

@@ -1,0 +1,49 @@
+"""sedift_data: calibrate an RGB-thermal rig, read radiometric captures, build HDF5 shards.
+
+Public names are re-exported here lazily (PEP 562), so that ``import sedift_data`` stays cheap
+(no OpenCV, pandas or h5py until a name that needs them is used). This package never imports
+torch or click.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+try:
+    __version__ = version("sedift")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+# public name -> module that defines it (one line per name; keep sorted within a module)
+_LAZY: dict[str, str] = {
+    # errors
+    "CalibrationError": "sedift_data.errors",
+    "CaptureFormatError": "sedift_data.errors",
+    "CheckpointError": "sedift_data.errors",
+    "DatasetError": "sedift_data.errors",
+    "FlirFormatError": "sedift_data.errors",
+    "InputNotFoundError": "sedift_data.errors",
+    "RigFileError": "sedift_data.errors",
+    "SediftError": "sedift_data.errors",
+    "ShardSchemaError": "sedift_data.errors",
+    "WeatherGapError": "sedift_data.errors",
+    "WeatherRateLimitError": "sedift_data.errors",
+    "WeatherUnavailableError": "sedift_data.errors",
+}
+
+__all__ = sorted([*_LAZY, "__version__"])
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sedift_data' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
