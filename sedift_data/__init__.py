@@ -31,6 +31,16 @@ _LAZY: dict[str, str] = {
     "WeatherGapError": "sedift_data.errors",
     "WeatherRateLimitError": "sedift_data.errors",
     "WeatherUnavailableError": "sedift_data.errors",
+    # rig, parallax (calibration)
+    "Camera": "sedift_data.rig",
+    "Rig": "sedift_data.rig",
+    "available_rigs": "sedift_data.rig",
+    "read_rig": "sedift_data.rig",
+    "write_rig": "sedift_data.rig",
+    "ParallaxTable": "sedift_data.parallax",
+    "parallax_bound_px": "sedift_data.parallax",
+    "parallax_depth_m": "sedift_data.parallax",
+    "parallax_table": "sedift_data.parallax",
 }
 
 __all__ = sorted([*_LAZY, "__version__"])
