@@ -31,6 +31,14 @@ _LAZY: dict[str, str] = {
     "WeatherGapError": "sedift_data.errors",
     "WeatherRateLimitError": "sedift_data.errors",
     "WeatherUnavailableError": "sedift_data.errors",
+    "WeatherFileError": "sedift_data.errors",
+    # weather
+    "PrefetchStats": "sedift_data.weather",
+    "WeatherClient": "sedift_data.weather",
+    "WeatherConfig": "sedift_data.weather",
+    "WeatherHistory": "sedift_data.weather",
+    "WeatherQuery": "sedift_data.weather",
+    "resolve_capture_time": "sedift_data.weather",
     # rig, parallax (calibration)
     "Camera": "sedift_data.rig",
     "Rig": "sedift_data.rig",

@@ -22,6 +22,7 @@ __all__ = [
     "ShardSchemaError",
     "WeatherGapError",
     "WeatherRateLimitError",
+    "WeatherFileError",
     "WeatherUnavailableError",
 ]
 
@@ -95,3 +96,7 @@ class WeatherGapError(SediftError, ValueError):
 
 class CheckpointError(SediftError, ValueError):
     """A model checkpoint is missing, corrupt, or from an incompatible configuration."""
+
+
+class WeatherFileError(SediftError, ValueError):
+    """A weather file (CSV series, DWD product file or station list) is malformed."""

@@ -1,0 +1,571 @@
+"""``WeatherClient``: prefetch weather for many captures, then answer ``history`` from the store.
+
+Flow: every provider feeds the SQLite store (:mod:`sedift_data.weather.store`); ``history``
+always answers from the store (through an in-memory copy per cell, so a warm lookup costs
+microseconds). Open-Meteo data is fetched in spans: queries are grouped by snapped grid cell,
+the hours they need (72 + a margin of ``max_gap_hours`` on each side) minus what the store
+already holds are turned into whole UTC days, days less than two days apart are merged, and
+each span (at most ``max_span_days``) is one request, made one at a time. DWD and CSV files
+are imported into the store once (recognised by their bytes).
+
+Processes: a config is a frozen dataclass of plain values and a client pickles as its config;
+each process opens its own SQLite connection (WAL mode allows concurrent readers). The
+recommended pattern for a pool is: ``prefetch`` in the parent, then workers build their own
+``WeatherClient(config)`` (``offline=True`` makes sure a worker never hits the network) and
+only call ``history``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from datetime import date, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sedift_data.errors import (
+    InputNotFoundError,
+    WeatherFileError,
+    WeatherRateLimitError,
+    WeatherUnavailableError,
+)
+from sedift_data.weather._cells import ANY_CELL, cell_key, haversine_km, snap
+from sedift_data.weather.config import WeatherConfig
+from sedift_data.weather.history import (
+    HOURS,
+    WeatherHistory,
+    WeatherQuery,
+    fill_gaps,
+    history_hours,
+    hour_to_datetime,
+)
+from sedift_data.weather.store import ABSENT, VOLATILE, CellInfo, CellSeries, WeatherStore
+
+__all__ = ["PrefetchStats", "SpanFailure", "WeatherClient"]
+
+logger = logging.getLogger(__name__)
+
+ProgressCallback = Callable[[int, int], None]
+_EMPTY = CellSeries(0, np.zeros(0), np.zeros(0, np.int8), np.zeros(0, np.int64))
+
+
+@dataclass(frozen=True)
+class SpanFailure:
+    """A span the provider refused (e.g. a 400 "out of allowed range"); its captures fail later.
+
+    Attributes:
+        cell: Location key.
+        start_day: First UTC day of the span.
+        end_day: Last UTC day (inclusive).
+        reason: The provider's reason text.
+    """
+
+    cell: str
+    start_day: date
+    end_day: date
+    reason: str
+
+
+@dataclass(frozen=True)
+class PrefetchStats:
+    """What one ``prefetch`` did.
+
+    Attributes:
+        queries: Captures asked for.
+        cells: Distinct location keys among them.
+        spans: Spans that had to be fetched (0 when the store already had everything).
+        requests: HTTP requests made (retries included).
+        hours_stored: Hour rows written to the store.
+        imported_rows: Rows imported from a DWD/CSV file.
+        failures: Spans the provider refused.
+    """
+
+    queries: int = 0
+    cells: int = 0
+    spans: int = 0
+    requests: int = 0
+    hours_stored: int = 0
+    imported_rows: int = 0
+    failures: tuple[SpanFailure, ...] = field(default_factory=tuple)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _iso(hour: int) -> str:
+    return hour_to_datetime(hour).strftime("%Y-%m-%dT%H:%MZ")
+
+
+def _runs(hours: Sequence[int]) -> str:
+    """``[1,2,3,7]`` -> ``"h1..h3, h7"`` (as ISO times); sorted input."""
+    out: list[str] = []
+    start = prev = hours[0]
+    for h in [*hours[1:], None]:
+        if h is not None and h == prev + 1:
+            prev = h
+            continue
+        out.append(_iso(start) if start == prev else f"{_iso(start)}..{_iso(prev)}")
+        if h is not None:
+            start = prev = h
+    return ", ".join(out)
+
+
+def _spans(days: Iterable[int], *, merge_gap_days: int, max_span_days: int) -> list[tuple[int, int]]:
+    """Sorted day numbers -> inclusive ``(first, last)`` spans, merging gaps below
+    ``merge_gap_days`` and splitting at ``max_span_days``."""
+    ordered = sorted(set(days))
+    spans: list[list[int]] = []
+    for d in ordered:
+        if spans and d - spans[-1][1] <= merge_gap_days:
+            spans[-1][1] = d
+        else:
+            spans.append([d, d])
+    out = []
+    for a, b in spans:
+        while b - a + 1 > max_span_days:
+            out.append((a, a + max_span_days - 1))
+            a += max_span_days
+        out.append((a, b))
+    return out
+
+
+class WeatherClient:
+    """Weather histories for captures, from one provider through the local store.
+
+    Args:
+        config: The options.
+        sleep: Injected ``time.sleep`` (tests pass a recorder to skip real waits).
+        clock: Injected ``time.time`` (decides which hours are recent, i.e. non-final).
+    """
+
+    def __init__(
+        self,
+        config: WeatherConfig,
+        *,
+        sleep: Callable[[float], None] = time.sleep,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self.config = config
+        self.store = WeatherStore(str(config.store_path))
+        self._sleep = sleep
+        self._clock = clock
+        self._reset()
+
+    def _reset(self) -> None:
+        self.requests_made = 0
+        self._cache: dict[str, CellSeries] = {}
+        self._attempted: set[tuple[str, int]] = set()
+        self._failed: dict[tuple[str, int], str] = {}
+        self._imported = False
+        self._known_cells: list[CellInfo] | None = None
+        self._session: Any = None
+        self._stored_this_run = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"config": self.config}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["config"])  # type: ignore[misc]
+
+    def close(self) -> None:
+        """Close the store connection and the HTTP session of this process."""
+        self.store.close()
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def __enter__(self) -> WeatherClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def provider(self) -> str:
+        """The provider name (``open-meteo``, ``dwd`` or ``csv``)."""
+        return self.config.provider
+
+    @property
+    def model(self) -> str:
+        """The model key used in the store."""
+        return str(self.config.model)
+
+    # -- cells --------------------------------------------------------------------------------
+    def _cells(self) -> list[CellInfo]:
+        if self._known_cells is None:
+            self._known_cells = self.store.cells(self.provider, self.model)
+        return self._known_cells
+
+    def cell_for(self, lat: float, lon: float) -> str:
+        """The location key that answers for a position.
+
+        Raises:
+            WeatherUnavailableError: No station / CSV cell covers the position.
+        """
+        cfg = self.config
+        if cfg.provider == "open-meteo":
+            return cell_key(*snap(lat, lon, cfg.grid_deg))
+        self._ensure_imported()
+        cells = self._cells()
+        if cfg.provider == "csv":
+            key = cell_key(*snap(lat, lon, cfg.grid_deg))
+            if any(c.cell == key for c in cells):
+                return key
+            if any(c.cell == ANY_CELL for c in cells):
+                return ANY_CELL
+            raise WeatherUnavailableError(
+                f"the weather CSV has no rows for cell {key} (lat {lat}, lon {lon}) and no "
+                "location-free rows", path=cfg.path)
+        located = [c for c in cells if c.lat is not None and c.lon is not None]
+        if not located:
+            if len(cells) == 1:
+                logger.info("DWD station %s has no coordinates; using it for every capture",
+                            cells[0].cell)
+                return cells[0].cell
+            raise WeatherUnavailableError(
+                "no DWD station with known coordinates in the store; give the station list "
+                "(TU_Stundenwerte_Beschreibung_Stationen.txt) or the full zip", path=cfg.path)
+        best = min(located, key=lambda c: haversine_km(lat, lon, c.lat, c.lon))  # type: ignore[arg-type]
+        dist = haversine_km(lat, lon, best.lat, best.lon)  # type: ignore[arg-type]
+        if dist > cfg.max_station_km:
+            raise WeatherUnavailableError(
+                f"nearest DWD station {best.cell} ({best.name}) is {dist:.0f} km from "
+                f"{lat:.4f},{lon:.4f}, more than max_station_km={cfg.max_station_km:g}",
+                path=cfg.path)
+        return best.cell
+
+    def _series(self, cell: str) -> CellSeries:
+        series = self._cache.get(cell)
+        if series is None:
+            series = self.store.read_cell(self.provider, self.model, cell)
+            self._cache[cell] = series
+        return series
+
+    # -- file providers -----------------------------------------------------------------------
+    def _ensure_imported(self) -> int:
+        if self._imported or self.config.provider == "open-meteo":
+            return 0
+        n = self.import_file(str(self.config.path))
+        self._imported = True
+        return n
+
+    def import_file(self, path: str | Path) -> int:
+        """Import a CSV series or DWD file (zip, ``produkt_tu_stunde_*.txt``, or a folder of
+        them) into the store, under this client's provider and model. A file whose bytes were
+        imported before is skipped.
+
+        Returns:
+            Rows written (0 when skipped).
+
+        Raises:
+            InputNotFoundError: The path does not exist.
+            WeatherFileError: The file is malformed.
+        """
+        p = Path(path)
+        if not p.exists():
+            raise InputNotFoundError("weather file not found", path=p)
+        files = sorted(x for x in p.iterdir() if x.is_file()) if p.is_dir() else [p]
+        total = 0
+        if self.config.provider == "csv" or p.suffix.lower() == ".csv":
+            from sedift_data.weather._csv import read_weather_csv
+
+            for f in files:
+                if f.suffix.lower() != ".csv":
+                    continue
+                sha = _sha256(f)
+                if self.store.has_import(sha):
+                    continue
+                n = 0
+                for s in read_weather_csv(f, grid_deg=self.config.grid_deg):
+                    self.store.put_cell(self.provider, self.model,
+                                        CellInfo(s.cell, s.lat, s.lon))
+                    n += self.store.put_series(self.provider, self.model, s.cell, s.hours,
+                                               s.temp_c, [True] * len(s.hours))
+                self.store.log_import(sha, str(f), self.provider, self.model, n)
+                total += n
+        else:
+            total = self._import_dwd(p, files)
+        self._cache.clear()
+        self._known_cells = None
+        return total
+
+    def _import_dwd(self, p: Path, files: list[Path]) -> int:
+        from sedift_data.weather import _dwd
+
+        station_list = self.config.station_list
+        stations: dict[str, _dwd.Station] = {}
+        candidates = [Path(station_list)] if station_list else []
+        candidates += [f for f in files if _dwd.is_station_list(f)]
+        for f in candidates:
+            stations.update({s.station_id: s for s in _dwd.read_station_list(f)})
+        total = 0
+        for f in files:
+            if _dwd.is_station_list(f) or not _dwd.is_product(f):
+                continue
+            sha = _sha256(f)
+            if self.store.has_import(sha):
+                continue
+            product = _dwd.read_product(f)
+            st = stations.get(product.station_id) or product.station
+            cell = f"station:{product.station_id}"
+            self.store.put_cell(self.provider, self.model, CellInfo(
+                cell, None if st is None else st.lat, None if st is None else st.lon,
+                elevation_m=None if st is None else st.elevation_m,
+                name=None if st is None else st.name))
+            n = self.store.put_series(self.provider, self.model, cell, product.hours,
+                                      product.temp_c, [True] * len(product.hours))
+            self.store.log_import(sha, str(f), self.provider, self.model, n)
+            total += n
+        if p.is_dir() and not any(_dwd.is_product(f) for f in files):
+            raise WeatherFileError("no stundenwerte_TU_*.zip or produkt_tu_stunde_*.txt here",
+                                   path=p)
+        return total
+
+    # -- fetching (Open-Meteo) ----------------------------------------------------------------
+    def _needed_hours(self, cell: str, first: int, last: int, now_h: int) -> list[int]:
+        """Hours in ``first..last`` (not in the future) that must be (re)fetched."""
+        temp, state, fetched = self._series(cell).window(first, last)
+        stale_before = self._clock() - self.config.volatile_ttl_h * 3600
+        need = (state == ABSENT) | ((state == VOLATILE) & (fetched < stale_before))
+        hours = np.arange(first, last + 1)
+        need &= hours <= now_h
+        return [int(h) for h in hours[need]]
+
+    def _plan(self, needs: dict[str, set[int]]) -> list[tuple[str, int, int]]:
+        plan = []
+        for cell in sorted(needs):
+            days = {h // 24 for h in needs[cell]} - {d for c, d in self._attempted if c == cell}
+            for a, b in _spans(days, merge_gap_days=2, max_span_days=self.config.max_span_days):
+                plan.append((cell, a, b))
+        return plan
+
+    def _http(self) -> Any:
+        if self._session is None:
+            import requests
+
+            self._session = requests.Session()
+            self._session.headers["User-Agent"] = "sedift (https://github.com/sedift)"
+        return self._session
+
+    def _fetch_span(self, cell: str, first_day: int, last_day: int) -> int:
+        from sedift_data.weather import _openmeteo
+
+        lat, lon = (float(x) for x in cell.split(","))
+        cfg = self.config
+
+        def on_request(url: str, status: int | None, reason: str, n_hours: int) -> None:
+            self.requests_made += 1
+            self.store.log_fetch(self.provider, self.model, cell, url, status, reason, n_hours)
+
+        result = _openmeteo.fetch_archive(
+            self._http(), str(cfg.open_meteo_url), lat=lat, lon=lon,
+            start_day=date.fromordinal(first_day + _EPOCH_ORDINAL),
+            end_day=date.fromordinal(last_day + _EPOCH_ORDINAL), model=self.model,
+            timeout_s=cfg.timeout_s, max_retries=cfg.max_retries, backoff_s=cfg.backoff_s,
+            minutely_wait_s=cfg.minutely_wait_s, sleep=self._sleep, on_request=on_request)
+        for d in range(first_day, last_day + 1):
+            self._attempted.add((cell, d))
+        now_h = int(self._clock() // 3600)
+        cutoff = now_h - int(cfg.final_after_days * 24)
+        hours, values = result.hours, result.temp_c
+        inside = (hours >= first_day * 24) & (hours < (last_day + 1) * 24) & (hours <= now_h)
+        hours, values = hours[inside], values[inside]
+        valid = ~np.isnan(values)
+        if not valid.any():
+            return 0
+        keep = np.arange(hours.shape[0]) <= np.flatnonzero(valid)[-1]  # drop trailing nulls
+        final = hours <= cutoff
+        keep &= valid | final  # a recent null is "not yet known", not "missing"
+        self.store.put_cell(self.provider, self.model, CellInfo(
+            cell, lat, lon, result.grid_lat, result.grid_lon, result.elevation_m))
+        n = self.store.put_series(self.provider, self.model, cell, hours[keep].tolist(),
+                                  values[keep].tolist(), final[keep].tolist(),
+                                  fetched_at=int(self._clock()))
+        self._cache.pop(cell, None)
+        return n
+
+    def _run_plan(self, plan: list[tuple[str, int, int]],
+                  progress: ProgressCallback | None) -> tuple[int, list[SpanFailure]]:
+        from sedift_data.weather._openmeteo import RejectedRequestError
+
+        stored = 0
+        failures = []
+        for i, (cell, a, b) in enumerate(plan):
+            if i and self.config.request_spacing_s:
+                self._sleep(self.config.request_spacing_s)
+            try:
+                stored += self._fetch_span(cell, a, b)
+            except RejectedRequestError as err:
+                for d in range(a, b + 1):
+                    self._attempted.add((cell, d))
+                    self._failed[(cell, d)] = err.message
+                failures.append(SpanFailure(cell, date.fromordinal(a + _EPOCH_ORDINAL),
+                                            date.fromordinal(b + _EPOCH_ORDINAL), err.message))
+                logger.warning("Open-Meteo refused %s days %d..%d: %s", cell, a, b, err.message)
+            except WeatherRateLimitError as err:
+                left = len(plan) - i
+                raise WeatherRateLimitError(
+                    f"{err.message} Stopped with {left} of {len(plan)} spans left to fetch; "
+                    "everything fetched so far is in the store, so rerun the same command "
+                    "later to resume.") from err
+            if progress is not None:
+                progress(i + 1, len(plan))
+        return stored, failures
+
+    # -- public API ---------------------------------------------------------------------------
+    def prefetch(self, queries: Iterable[WeatherQuery],
+                 *, progress: ProgressCallback | None = None) -> PrefetchStats:
+        """Fill the store with everything ``history`` will need for these captures.
+
+        Open-Meteo: groups the queries by grid cell, subtracts what the store holds, and makes
+        one request per span (sequentially). DWD/CSV: imports the file once. Offline: only
+        checks nothing (no request is made; ``history`` reports what is missing).
+
+        Args:
+            queries: The captures.
+            progress: Called as ``progress(done_spans, total_spans)`` after each span.
+
+        Returns:
+            A :class:`PrefetchStats`.
+
+        Raises:
+            WeatherRateLimitError: An hourly/daily limit was hit (what was fetched is kept; a
+                rerun resumes).
+            WeatherUnavailableError: The service stayed unreachable after the retries.
+        """
+        queries = list(queries)
+        requests_before = self.requests_made
+        if self.config.provider != "open-meteo":
+            imported = self._ensure_imported()
+            cells = set()
+            for q in queries:
+                try:
+                    cells.add(self.cell_for(q.lat, q.lon))
+                except WeatherUnavailableError:
+                    cells.add("?")
+            return PrefetchStats(queries=len(queries), cells=len(cells), imported_rows=imported)
+        margin = self.config.max_gap_hours
+        now_h = int(self._clock() // 3600)
+        windows: dict[str, list[tuple[int, int]]] = {}
+        for q in queries:
+            first, last = history_hours(q.time_utc)
+            windows.setdefault(self.cell_for(q.lat, q.lon), []).append(
+                (first - margin, last + margin))
+        needs: dict[str, set[int]] = {}
+        for cell, ranges in windows.items():
+            hours: set[int] = set()
+            for a, b in _merge(ranges):
+                hours.update(self._needed_hours(cell, a, b, now_h))
+            if hours:
+                needs[cell] = hours
+        plan = [] if self.config.offline else self._plan(needs)
+        stored, failures = self._run_plan(plan, progress)
+        return PrefetchStats(queries=len(queries), cells=len(windows), spans=len(plan),
+                             requests=self.requests_made - requests_before, hours_stored=stored,
+                             failures=tuple(failures))
+
+    def history(self, time_utc: datetime, lat: float, lon: float) -> WeatherHistory:
+        """The 72 hourly temperatures before a capture (convention:
+        :mod:`sedift_data.weather.history`).
+
+        Args:
+            time_utc: Capture instant, timezone-aware.
+            lat: Latitude, signed degrees.
+            lon: Longitude, signed degrees.
+
+        Returns:
+            A :class:`WeatherHistory`.
+
+        Raises:
+            WeatherGapError: Missing hours that cannot be interpolated (unless ``allow_gaps``).
+            WeatherUnavailableError: Offline and the store lacks hours (names them and the
+                prefetch command), or the provider refused the span, or no station/cell covers
+                the position.
+            WeatherRateLimitError: Fetching the missing hours hit an hourly/daily limit.
+        """
+        q = WeatherQuery(time_utc, lat, lon)
+        cfg = self.config
+        cell = self.cell_for(q.lat, q.lon)
+        first, last = history_hours(q.time_utc)
+        margin = cfg.max_gap_hours
+        lo, hi = first - margin, last + margin
+        temp, state, _ = self._series(cell).window(lo, hi)
+        if cfg.provider == "open-meteo" and (state == ABSENT).any():
+            if cfg.offline:
+                self._cache.pop(cell, None)  # another process may have filled the store
+                temp, state, _ = self._series(cell).window(lo, hi)
+                core = np.flatnonzero(state[margin : margin + HOURS] == ABSENT)
+                if core.size:
+                    missing = [first + int(i) for i in core]
+                    raise WeatherUnavailableError(
+                        f"offline, and the weather store lacks {len(missing)} of the 72 hours "
+                        f"before {q.time_utc:%Y-%m-%dT%H:%M:%SZ} for {cfg.provider} cell {cell}"
+                        f": {_runs(missing)}; run 'sedift-data weather prefetch' on a "
+                        "connected machine (same --store) first", path=cfg.store_path)
+            else:
+                needed = self._needed_hours(cell, lo, hi, int(self._clock() // 3600))
+                if needed:
+                    self._run_plan(self._plan({cell: set(needed)}), None)
+                    temp, state, _ = self._series(cell).window(lo, hi)
+                refused = sorted({self._failed[(cell, (first + i) // 24)]
+                                  for i in range(HOURS)
+                                  if state[margin + i] == ABSENT
+                                  and (cell, (first + i) // 24) in self._failed})
+                if refused:
+                    raise WeatherUnavailableError(
+                        f"Open-Meteo refused the data for {q.time_utc:%Y-%m-%dT%H:%M:%SZ} at "
+                        f"cell {cell}: {'; '.join(refused)}")
+        values, interpolated, complete = fill_gaps(
+            temp, first_hour=lo, margin=margin, max_gap_hours=cfg.max_gap_hours,
+            allow_gaps=cfg.allow_gaps,
+            what=f"capture {q.time_utc:%Y-%m-%dT%H:%M:%SZ} at {q.lat:.5f},{q.lon:.5f} "
+                 f"({cfg.provider} {cell})")
+        return WeatherHistory(values, interpolated, cfg.provider, cell, self.model,
+                              hour_to_datetime(first), complete)
+
+    def export_csv(self, path: str | Path, *, cell: str | None = None) -> int:
+        """Write this provider/model's stored hours as a weather CSV (``time_utc,temp_c``
+        plus ``lat,lon`` for located cells), readable by the ``csv`` provider and ``import``.
+
+        Returns:
+            Rows written.
+        """
+        from sedift_data.weather._csv import write_weather_csv
+
+        where = {c.cell: c for c in self.store.cells(self.provider, self.model)}
+
+        def rows() -> Iterable[tuple[int, float, float | None, float | None]]:
+            for key, hour, value, _final in self.store.iter_rows(self.provider, self.model, cell):
+                info = where.get(key)
+                yield (hour, float("nan") if value is None else value,
+                       None if info is None else info.lat, None if info is None else info.lon)
+
+        return write_weather_csv(path, rows())
+
+    def with_options(self, **changes: Any) -> WeatherClient:
+        """A new client with some config fields changed (e.g. ``offline=True``)."""
+        return WeatherClient(replace(self.config, **changes), sleep=self._sleep,
+                             clock=self._clock)
+
+
+_EPOCH_ORDINAL = date(1970, 1, 1).toordinal()
+
+
+def _merge(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    out: list[list[int]] = []
+    for a, b in sorted(ranges):
+        if out and a <= out[-1][1] + 1:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]

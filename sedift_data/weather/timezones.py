@@ -1,0 +1,101 @@
+"""Capture time to UTC, for captures that carry only a naive (zone-less) local time."""
+
+from __future__ import annotations
+
+import logging
+from datetime import UTC, datetime
+from typing import Any, Protocol
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+__all__ = ["TIME_SOURCES", "resolve_capture_time", "zone_from_position"]
+
+logger = logging.getLogger(__name__)
+
+#: The ``source`` values :func:`resolve_capture_time` returns.
+TIME_SOURCES = ("utc", "gps-position", "default-tz")
+
+
+class _HasLatLon(Protocol):
+    lat: float
+    lon: float
+
+
+def zone_from_position(lat: float, lon: float) -> str | None:
+    """IANA zone name at a position (``tzfpy``; simplified polygons, may err near borders)."""
+    import tzfpy
+
+    name = tzfpy.get_tz(float(lon), float(lat))
+    return name or None
+
+
+def _localize(naive: datetime, zone: ZoneInfo) -> tuple[datetime, str | None]:
+    """Attach ``zone`` (fold=0 = the first occurrence); say if the wall time is odd."""
+    first = naive.replace(tzinfo=zone, fold=0)
+    second = naive.replace(tzinfo=zone, fold=1)
+    note = None
+    if first.utcoffset() != second.utcoffset():
+        note = "ambiguous (DST end); took the first occurrence"
+    back = first.astimezone(UTC).astimezone(zone).replace(tzinfo=None)
+    if back != naive:
+        note = "nonexistent (DST start); shifted by the zone's rule"
+    return first.astimezone(UTC), note
+
+
+def resolve_capture_time(
+    time_utc: datetime | None,
+    time_local: datetime | None,
+    position: Any = None,
+    default_tz: str = "Europe/Berlin",
+) -> tuple[datetime, str]:
+    """The capture instant in UTC, and where its zone came from.
+
+    Order: an aware ``time_utc`` as is (``"utc"``); else ``time_local`` in the zone found at
+    ``position`` with ``tzfpy`` (``"gps-position"``); else ``time_local`` in ``default_tz``
+    (``"default-tz"``). Wall times that are ambiguous or do not exist at a DST change use the
+    first occurrence (``fold=0``) and are logged; the error is at most one hour.
+
+    Args:
+        time_utc: Aware capture time, or None.
+        time_local: Naive local capture time, or None.
+        position: Anything with ``lat``/``lon`` in degrees (``Position``), a ``(lat, lon)``
+            tuple, or None.
+        default_tz: IANA zone used when there is no position.
+
+    Returns:
+        ``(aware UTC datetime, source)``, ``source`` one of :data:`TIME_SOURCES`.
+
+    Raises:
+        ValueError: No time at all, ``time_local`` is not naive, ``time_utc`` is naive, or
+            ``default_tz`` is unknown.
+    """
+    if time_utc is not None:
+        if time_utc.tzinfo is None or time_utc.utcoffset() is None:
+            raise ValueError(f"time_utc {time_utc.isoformat()} is naive; pass it as time_local")
+        return time_utc.astimezone(UTC), "utc"
+    if time_local is None:
+        raise ValueError("the capture has neither time_utc nor time_local")
+    if time_local.tzinfo is not None:
+        if time_local.utcoffset() is None:
+            raise ValueError(f"time_local {time_local!r} has a zone without an offset")
+        return time_local.astimezone(UTC), "utc"
+    zone_name = None
+    source = "default-tz"
+    if position is not None:
+        if isinstance(position, tuple):
+            lat, lon = float(position[0]), float(position[1])
+        else:
+            lat, lon = float(position.lat), float(position.lon)
+        zone_name = zone_from_position(lat, lon)
+        if zone_name is not None:
+            source = "gps-position"
+    if zone_name is None:
+        zone_name = default_tz
+    try:
+        zone = ZoneInfo(zone_name)
+    except (ZoneInfoNotFoundError, ValueError) as err:
+        raise ValueError(f"unknown time zone {zone_name!r}") from err
+    aware, note = _localize(time_local, zone)
+    if note is not None:
+        logger.info("local time %s in %s is %s", time_local.isoformat(), zone_name, note)
+    return aware, source
+
