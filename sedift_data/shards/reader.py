@@ -1,0 +1,181 @@
+"""Open shard files: check one file's schema (``read_shard_info``) and ``open_shards(paths)``.
+
+``open_shards`` returns a :class:`sedift_data.shards.dataset.Dataset` (also exported as
+``ShardReader``, the name style.md uses): ``len()``, ``reader[i] -> Sample``, ``.meta``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pathlib
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sedift_data.errors import InputNotFoundError, ShardSchemaError
+from sedift_data.shards import _schema
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from sedift_data.shards.dataset import Dataset
+
+__all__ = ["ShardInfo", "ShardReader", "open_shards", "read_shard_info", "read_shard_meta"]
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ShardInfo:
+    """What the header of one shard says (no arrays are read).
+
+    Attributes:
+        path: The shard file.
+        schema_version: Its ``schema_version`` attribute (equal to ``SCHEMA_VERSION``).
+        count: N, the number of samples.
+        height: H in pixels.
+        width: W in pixels.
+        split: The ``split`` attribute.
+        category: The ``category`` attribute.
+        rig_json: The ``rig`` attribute (JSON text).
+        sedift_version: Version of the tool that wrote it.
+        attrs: Every file attribute, as Python values.
+    """
+
+    path: pathlib.Path
+    schema_version: int
+    count: int
+    height: int
+    width: int
+    split: str
+    category: str
+    rig_json: str
+    sedift_version: str
+    attrs: dict[str, Any]
+
+
+def _attr(value: Any) -> Any:
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def read_shard_info(path: str | os.PathLike[str]) -> ShardInfo:
+    """Open one shard, check its schema, and return its header.
+
+    Checks: an HDF5 file; ``schema_version`` equal to :data:`SCHEMA_VERSION`; every dataset of
+    the schema present with its dtype and the shape (N, H, W, ...) given by the attributes.
+
+    Raises:
+        InputNotFoundError: ``path`` does not exist.
+        ShardSchemaError: Not an HDF5 file, another schema version, a missing or mis-shaped
+            dataset or attribute (the message names the file and what is wrong).
+    """
+    import h5py
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise InputNotFoundError("shard file not found", path=path)
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise ShardSchemaError(f"not a readable HDF5 file ({err})", path=path) from None
+    with f:
+        attrs = {k: _attr(v) for k, v in f.attrs.items()}
+        if "schema_version" not in attrs:
+            raise ShardSchemaError(
+                "no 'schema_version' attribute: not a sedift shard", path=path
+            )
+        version = attrs["schema_version"]
+        if version != _schema.SCHEMA_VERSION:
+            raise ShardSchemaError(
+                f"shard schema version {version}, this sedift reads version "
+                f"{_schema.SCHEMA_VERSION} (rebuild the dataset, or use a matching sedift)",
+                path=path,
+            )
+        missing = [a for a in _schema.FILE_ATTRS if a not in attrs]
+        if missing:
+            raise ShardSchemaError(f"missing attribute(s) {', '.join(missing)}", path=path)
+        height, width, count = int(attrs["height"]), int(attrs["width"]), int(attrs["count"])
+        for name, (dtype, _) in _schema.ARRAYS.items():
+            if name not in f:
+                raise ShardSchemaError(f"missing dataset {name!r}", path=path)
+            dset = f[name]
+            expected = (count, *_schema.sample_shape(name, height, width))
+            if dset.shape != expected:
+                raise ShardSchemaError(
+                    f"dataset {name!r} has shape {dset.shape}, expected {expected}", path=path
+                )
+            if dset.dtype != np.dtype(dtype):
+                raise ShardSchemaError(
+                    f"dataset {name!r} has dtype {dset.dtype}, expected {dtype}", path=path
+                )
+        if _schema.META_KEY not in f:
+            raise ShardSchemaError("missing the 'meta' table", path=path)
+    return ShardInfo(
+        path=path,
+        schema_version=int(version),
+        count=count,
+        height=height,
+        width=width,
+        split=str(attrs["split"]),
+        category=str(attrs["category"]),
+        rig_json=str(attrs["rig"]),
+        sedift_version=str(attrs["sedift_version"]),
+        attrs=attrs,
+    )
+
+
+def read_shard_meta(info: ShardInfo) -> pd.DataFrame:
+    """Read the ``meta`` table of a checked shard (``pandas.read_hdf``) and check its rows.
+
+    Raises:
+        ShardSchemaError: The table cannot be read, has another row count than the arrays, or
+            lacks a required column.
+    """
+    import pandas as pd
+
+    try:
+        frame = pd.read_hdf(info.path, _schema.META_KEY)
+    except (OSError, KeyError, ValueError, TypeError) as err:
+        raise ShardSchemaError(f"cannot read the 'meta' table ({err})", path=info.path) from None
+    if not isinstance(frame, pd.DataFrame):
+        raise ShardSchemaError("'meta' is not a table", path=info.path)
+    if len(frame) != info.count:
+        raise ShardSchemaError(
+            f"'meta' has {len(frame)} rows but the arrays hold {info.count} samples",
+            path=info.path,
+        )
+    missing = [c for c in _schema.META_COLUMNS if c not in frame.columns]
+    if missing:
+        raise ShardSchemaError(f"'meta' lacks column(s) {', '.join(missing)}", path=info.path)
+    return frame.reset_index(drop=True)
+
+
+def open_shards(
+    paths: Iterable[str | os.PathLike[str]], *, root: str | os.PathLike[str] | None = None
+) -> Dataset:
+    """Open shard files as one :class:`Dataset`, in sorted path order.
+
+    Args:
+        paths: Shard files (``.h5``).
+        root: The dataset folder the paths are relative to in ``meta['shard']``; ``None`` keeps
+            the paths as given.
+
+    Raises:
+        InputNotFoundError: No path given, or a file is missing.
+        ShardSchemaError: A file fails :func:`read_shard_info`, or the image sizes differ.
+    """
+    from sedift_data.shards.dataset import Dataset
+
+    return Dataset._from_paths(paths, root=root)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "ShardReader":
+        from sedift_data.shards.dataset import Dataset
+
+        return Dataset
+    raise AttributeError(name)
