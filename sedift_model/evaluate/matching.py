@@ -182,14 +182,19 @@ class _Unavailable(Exception):
     pass
 
 
-def _create(name: str, n_keypoints: int) -> Any:
+def _create(name: str, n_keypoints: int, image_hw: tuple[int, int] | None = None) -> Any:
     import cv2
 
     if name == "sift":
         return cv2.SIFT_create()
     if name == "orb":
+        # ORB's 31 px patch (and border) would leave no room in small images: shrink it with
+        # the image (31 px from about 190 px on, e.g. at 480x640)
+        patch = 31 if image_hw is None else int(np.clip(min(image_hw) // 6, 9, 31))
         # ask for more than kept: the strongest are chosen below, after detection
-        return cv2.ORB_create(nfeatures=max(4 * n_keypoints, 500))
+        return cv2.ORB_create(
+            nfeatures=max(4 * n_keypoints, 500), edgeThreshold=patch, patchSize=patch
+        )
     if name == "surf":
         xf = getattr(cv2, "xfeatures2d", None)
         if xf is None or not hasattr(xf, "SURF_create"):
@@ -251,9 +256,22 @@ def _detection_mask(
     import cv2
 
     m = np.asarray(valid, dtype=np.uint8) * 255
+    # close pinholes first (scattered invalid pixels), so that erosion only trims the border
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
     if erode_px > 0:
         m = cv2.erode(m, np.ones((2 * erode_px + 1, 2 * erode_px + 1), np.uint8))
     return m
+
+
+def _fill_invalid(
+    image: npt.NDArray[np.uint8], valid: npt.NDArray[np.bool_] | None
+) -> npt.NDArray[np.uint8]:
+    """Invalid pixels take the median of the valid ones: no artificial edge at the mask."""
+    if valid is None or valid.all() or not valid.any():
+        return image
+    out = image.copy()
+    out[~valid] = np.uint8(np.median(image[valid]))
+    return out
 
 
 def detect_features(
@@ -281,7 +299,7 @@ def detect_features(
     if image.ndim != 2 or image.dtype != np.uint8:
         raise ValueError(f"expected an (H, W) uint8 image, got {image.shape} {image.dtype}")
     try:
-        det = _create(feature, n_keypoints)
+        det = _create(feature, n_keypoints, image.shape[:2])
     except _Unavailable as err:
         raise ValueError(f"{feature} is unavailable: {err}") from err
     kps = det.detect(image, mask)
@@ -372,8 +390,9 @@ def match_images(
         target: (H, W) uint8 grey real target image, aligned with ``query``.
         feature: ``"sift"``, ``"surf"`` or ``"orb"``.
         config: Protocol options (defaults: the paper's).
-        valid: Optional (H, W) bool, where both images hold data; keypoints are detected only
-            inside it (eroded by ``config.mask_erode_px``).
+        valid: Optional (H, W) bool, where both images hold data. Invalid pixels of both
+            images are set to the median of their valid pixels, and keypoints are detected only
+            inside the mask (pinholes closed, then eroded by ``config.mask_erode_px``).
 
     Returns:
         The matches of this pair.
@@ -389,7 +408,9 @@ def match_images(
     if valid is not None and valid.shape != query.shape:
         raise ValueError(f"valid {valid.shape} does not match the images {query.shape}")
     mask = _detection_mask(valid, cfg.mask_erode_px)
-    q = detect_features(_prepare(query, cfg), feature, n_keypoints=cfg.n_keypoints, mask=mask)
-    t = detect_features(_prepare(target, cfg), feature, n_keypoints=cfg.n_keypoints, mask=mask)
+    q_img = _prepare(_fill_invalid(query, valid), cfg)
+    t_img = _prepare(_fill_invalid(target, valid), cfg)
+    q = detect_features(q_img, feature, n_keypoints=cfg.n_keypoints, mask=mask)
+    t = detect_features(t_img, feature, n_keypoints=cfg.n_keypoints, mask=mask)
     norm: Literal["l2", "hamming"] = "hamming" if feature == "orb" else "l2"
     return match_features(q, t, norm=norm, max_distance_px=cfg.max_distance_px)

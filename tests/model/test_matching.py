@@ -130,7 +130,7 @@ def test_valid_mask_limits_detection() -> None:
     valid[:, :160] = True
     m = match_images(img, img, feature="sift", valid=valid)
     # all keypoints inside the eroded left half
-    filtered = matching._prepare(img, MatchingConfig())
+    filtered = matching._prepare(matching._fill_invalid(img, valid), MatchingConfig())
     q = matching.detect_features(filtered, "sift", mask=matching._detection_mask(valid, 3))
     assert len(q.xy) > 10
     assert np.all(q.xy[:, 0] < 160 - 2)  # inside the eroded left half
@@ -196,3 +196,12 @@ def test_bad_config_raises(kwargs: dict) -> None:
 def test_config_round_trip() -> None:
     cfg = MatchingConfig(features=("orb",), max_distance_px=3.0)
     assert MatchingConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_pinholes_do_not_eat_the_mask() -> None:
+    rng = np.random.default_rng(0)
+    valid = rng.random((120, 160)) > 0.01  # 1 % scattered invalid pixels
+    valid[:, :10] = False
+    mask = matching._detection_mask(valid, 3)
+    assert mask[:, :13].max() == 0  # the border band is eroded
+    assert (mask[:, 16:-4] > 0).mean() > 0.95  # pinholes closed, not grown
