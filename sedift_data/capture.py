@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data.errors import CaptureFormatError, InputNotFoundError
+from sedift_data.errors import InputNotFoundError
 from sedift_data.radiometry import RadiometricParams
 
 __all__ = [
@@ -155,7 +155,9 @@ def read_capture(path: str | os.PathLike[str], *, decode_visible: bool = True) -
 
     Args:
         path: A FLIR ``.jpg``/``.jpeg``/``.fff`` file, or the thermal (or rgb) file of a pair in a
-            paired-layout folder (``<folder>/thermal/NAME.tiff`` with ``<folder>/pairs.csv``).
+            paired-layout folder (``<folder>/thermal/NAME.tiff`` with ``<folder>/pairs.csv``;
+            ``<folder>/thermal/NAME`` without a suffix works too). See ``sedift_data._paired``
+            for the layout and for what ``raw`` holds when the thermal image is float °C.
         decode_visible: Decode the visible image (False leaves ``visible=None`` and is faster).
 
     Returns:
@@ -167,12 +169,12 @@ def read_capture(path: str | os.PathLike[str], *, decode_visible: bool = True) -
         CaptureFormatError: If a pair is inconsistent (missing CSV row, bad image, ...).
     """
     p = Path(path)
-    if not p.is_file():
-        raise InputNotFoundError("no such capture file", path=p)
     from sedift_data import _paired
 
     if _paired.is_paired_member(p):
         return _paired.read_pair(p, decode_visible=decode_visible)
+    if not p.is_file():
+        raise InputNotFoundError("no such capture file", path=p)
     from sedift_data.flir.reader import read_flir
 
     return read_flir(p, decode_visible=decode_visible).to_capture()
@@ -211,11 +213,3 @@ def find_captures(folder: str | os.PathLike[str]) -> list[CaptureCandidate]:
                 out.append(CaptureCandidate(path=d / name, kind="flir", name=Path(name).stem))
     out.sort(key=lambda c: str(c.path))
     return out
-
-
-def _check_capture_arrays(capture_raw: Any, temp: Any, *, path: Path) -> None:
-    """Shared sanity check used by the readers (shapes of raw and temperature agree)."""
-    if capture_raw.shape != temp.shape:
-        raise CaptureFormatError(
-            f"raw {capture_raw.shape} and temperature {temp.shape} shapes differ", path=path
-        )
