@@ -305,7 +305,8 @@ class WeatherClient:
         station_list = self.config.station_list
         stations: dict[str, _dwd.Station] = {}
         candidates = [Path(station_list)] if station_list else []
-        candidates += [f for f in files if _dwd.is_station_list(f)]
+        near = files if p.is_dir() else sorted(x for x in p.parent.iterdir() if x.is_file())
+        candidates += [f for f in near if _dwd.is_station_list(f)]
         for f in candidates:
             stations.update({s.station_id: s for s in _dwd.read_station_list(f)})
         total = 0
@@ -326,9 +327,9 @@ class WeatherClient:
                                       product.temp_c, [True] * len(product.hours))
             self.store.log_import(sha, str(f), self.provider, self.model, n)
             total += n
-        if p.is_dir() and not any(_dwd.is_product(f) for f in files):
-            raise WeatherFileError("no stundenwerte_TU_*.zip or produkt_tu_stunde_*.txt here",
-                                   path=p)
+        if not any(_dwd.is_product(f) for f in files):
+            raise WeatherFileError("not a DWD hourly TU file: expected stundenwerte_TU_*.zip "
+                                   "or produkt_tu_stunde_*.txt (or a folder of them)", path=p)
         return total
 
     # -- fetching (Open-Meteo) ----------------------------------------------------------------
