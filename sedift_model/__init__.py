@@ -10,7 +10,20 @@ import importlib
 from typing import Any
 
 # public name -> module that defines it
-_LAZY: dict[str, str] = {}
+_LAZY: dict[str, str] = {
+    # evaluation and prediction (the function is sedift_model.evaluate.evaluate: the name
+    # sedift_model.evaluate is the sub-package)
+    "EvaluationConfig": "sedift_model.evaluate.evaluate",
+    "EvaluationReport": "sedift_model.evaluate.report",
+    "MatchingConfig": "sedift_model.evaluate.matching",
+    "auc": "sedift_model.evaluate.roc",
+    "compare_reports": "sedift_model.evaluate.compare",
+    "eer": "sedift_model.evaluate.roc",
+    "match_features": "sedift_model.evaluate.matching",
+    "match_images": "sedift_model.evaluate.matching",
+    "read_report": "sedift_model.evaluate.report",
+    "roc_curve": "sedift_model.evaluate.roc",
+}
 
 __all__ = sorted(_LAZY)
 

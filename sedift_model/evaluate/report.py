@@ -406,8 +406,11 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                             + ["–" for _ in dirs])
                 continue
             base = [_baseline(reports, f, d) for d in dirs]
-            body.append([_FEATURE_TITLES[f], f"*{NO_PREDICTION}*"]
-                        + [_fmt(getattr(b, metric) if b else None) for b in base])
+            first = _FEATURE_TITLES[f]
+            if any(b is not None for b in base):
+                body.append([first, f"*{NO_PREDICTION}*"]
+                            + [_fmt(getattr(b, metric) if b else None) for b in base])
+                first = ""
             per_dir_vals: list[list[float | None]] = []
             for d in dirs:
                 vals: list[float | None] = []
@@ -419,7 +422,8 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                 _bold_best([_fmt(v) for v in vals], vals, lower=lower) for vals in per_dir_vals
             ]
             for i, (label, _) in enumerate(rows):
-                body.append(["", label] + [cells[i] for cells in per_dir_cells])
+                body.append([first, label] + [cells[i] for cells in per_dir_cells])
+                first = ""
         out += [title, "", _md_table(header, body), ""]
     # the counts behind the figures (matches pooled over the split)
     header = ["Feature", "Network", "Direction", "Images", "Matches", "Correct", "Correct %"]

@@ -1,0 +1,141 @@
+"""``sedift evaluate CHECKPOINT DATA``: the paper's L1 and feature-matching tables for a run."""
+
+from __future__ import annotations
+
+import pathlib
+
+import click
+
+from sedift_cli.compare_cmd import parse_features
+
+
+@click.command()
+@click.argument("checkpoint", type=click.Path(path_type=pathlib.Path, dir_okay=False))
+@click.argument("data", type=click.Path(path_type=pathlib.Path, file_okay=False))
+@click.option("--split", default="test", show_default=True, help="Dataset split to evaluate.")
+@click.option(
+    "--features",
+    default="sift,surf,orb",
+    show_default=True,
+    help="Comma-separated detectors to match with (sift, surf, orb). SURF is reported as "
+    "unavailable where OpenCV was built without the non-free modules (PyPI builds).",
+)
+@click.option(
+    "--out",
+    type=click.Path(path_type=pathlib.Path, file_okay=False),
+    default=None,
+    help="Report folder (report.json, tables.md, roc_<feature>.png, examples.png) "
+    "[default: eval-<split> beside the checkpoint].",
+)
+@click.option(
+    "--max-distance-px",
+    type=float,
+    default=5.0,
+    show_default=True,
+    help="A match is correct when its two keypoints are less than this many pixels apart "
+    "(pixels of the evaluated images, i.e. at the size the network was trained at).",
+)
+@click.option(
+    "--keypoints",
+    type=int,
+    default=100,
+    show_default=True,
+    help="Keypoints kept per image (the strongest by detector response).",
+)
+@click.option(
+    "--no-baseline",
+    is_flag=True,
+    help="Skip the 'no prediction' baseline (the input image matched directly to the target).",
+)
+@click.option(
+    "--no-stretch",
+    is_flag=True,
+    help="Map images to 8 bits linearly from [-1, 1] instead of each image's 1st..99th "
+    "percentile before detection.",
+)
+@click.option(
+    "--bilateral-d",
+    type=int,
+    default=9,
+    show_default=True,
+    help="Bilateral filter diameter in pixels applied before detection (0 = no filter).",
+)
+@click.option(
+    "--examples", type=int, default=4, show_default=True,
+    help="Example triptychs (input, prediction, truth) drawn in examples.png (0 = none).",
+)
+@click.option("--max-images", type=int, default=None,
+              help="Evaluate at most this many images, evenly spaced [default: all].")
+@click.option("--batch-size", type=int, default=8, show_default=True,
+              help="Images per forward pass.")
+@click.option("--device", default="auto", show_default=True,
+              help="Torch device: auto, cpu, cuda or cuda:N.")
+@click.option("--label", default=None,
+              help="Row title in the tables [default: from the checkpoint, e.g. 'Augmented, L1'].")
+def evaluate(
+    checkpoint: pathlib.Path,
+    data: pathlib.Path,
+    split: str,
+    features: str,
+    out: pathlib.Path | None,
+    max_distance_px: float,
+    keypoints: int,
+    no_baseline: bool,
+    no_stretch: bool,
+    bilateral_d: int,
+    examples: int,
+    max_images: int | None,
+    batch_size: int,
+    device: str,
+    label: str | None,
+) -> None:
+    """Evaluate the network in CHECKPOINT on the DATA split, as the paper does.
+
+    Prints the per-pixel L1 table (Objects / Buildings / Nature / All, in the paper's [-1, 1]
+    units and in °C for thermal), and the AUC and EER of intermodal feature matching (SIFT,
+    SURF, ORB) for the prediction and for the "no prediction" baseline; writes report.json,
+    the tables as Markdown, ROC curves and example triptychs as PNG. See docs/evaluation.md
+    for what a positive, a negative and the threshold are.
+    """
+    from sedift_model.evaluate.evaluate import EvaluationConfig
+    from sedift_model.evaluate.evaluate import evaluate as run_evaluation
+    from sedift_model.evaluate.matching import MatchingConfig
+
+    try:
+        matching = MatchingConfig(
+            features=parse_features(features),
+            n_keypoints=keypoints,
+            max_distance_px=max_distance_px,
+            bilateral_d=bilateral_d,
+        )
+        config = EvaluationConfig(
+            checkpoint=checkpoint,
+            data=data,
+            out=out if out is not None else checkpoint.parent / f"eval-{split}",
+            split=split,
+            matching=matching,
+            baseline=not no_baseline,
+            stretch=not no_stretch,
+            n_examples=examples,
+            max_images=max_images,
+            batch_size=batch_size,
+            device=device,
+            label=label,
+            progress=True,
+        )
+    except ValueError as err:
+        raise click.UsageError(str(err)) from err
+    report = run_evaluation(config)
+    click.echo(
+        f"{report.label}, {report.direction}: {report.n_images} images of split "
+        f"'{report.split}' in {report.elapsed_s:.1f} s\n"
+    )
+    click.echo((config.out / "tables.md").read_text(encoding="utf-8"))  # type: ignore[operator]
+    for f, per in report.matching.items():
+        why = per["prediction"].unavailable
+        if why:
+            click.echo(f"note: {f.upper()} unavailable: {why}")
+    click.echo(f"report: {config.out / 'report.json'}")  # type: ignore[operator]
+    for name, file in report.files.items():
+        if name.startswith("roc_") or name == "examples":
+            click.echo(f"plot:   {config.out / file}")  # type: ignore[operator]
