@@ -99,8 +99,15 @@ class RadiometricParams:
         for name in ("reflected_temp_c", "atmospheric_temp_c", "ir_window_temp_c"):
             if getattr(self, name) <= -_KELVIN:
                 raise ValueError(f"{name} must be above absolute zero, got {getattr(self, name)}")
-        if atmospheric_transmission(self) <= 0:
-            raise ValueError("atmospheric constants give a transmission <= 0")
+        try:
+            tau = atmospheric_transmission(self)
+            terms = _gain_offset(self)
+        except (OverflowError, ZeroDivisionError):
+            tau, terms = math.nan, (math.nan, math.nan)
+        if not (math.isfinite(tau) and tau > 0):
+            raise ValueError(f"atmospheric constants give a transmission of {tau}; expected > 0")
+        if not all(math.isfinite(x) for x in terms):
+            raise ValueError("Planck constants and object parameters give a non-finite radiance")
 
     def to_dict(self) -> dict[str, float]:
         """The parameters as a plain dict (JSON-ready)."""
@@ -192,8 +199,8 @@ def raw_to_temp_c(
     """
     gain, offset = _gain_offset(params)
     counts = np.asarray(raw).astype(dtype, copy=False)
-    obj = counts * dtype(gain) - dtype(offset - params.planck_o)  # = raw_obj + O
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        obj = counts * dtype(gain) - dtype(offset - params.planck_o)  # = raw_obj + O
         arg = dtype(params.planck_r1 / params.planck_r2) / obj + dtype(params.planck_f)
         temp = dtype(params.planck_b) / np.log(arg) - dtype(_KELVIN)
     temp = np.asarray(temp, dtype=dtype)
