@@ -8,6 +8,7 @@ candidates under a folder (reading decides whether a candidate is usable).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -26,10 +27,13 @@ __all__ = [
     "CameraMeta",
     "Capture",
     "CaptureCandidate",
+    "CaptureSummary",
     "PipInfo",
     "Position",
+    "describe_capture",
     "find_captures",
     "read_capture",
+    "summarize_capture",
 ]
 
 logger = logging.getLogger(__name__)
@@ -213,3 +217,193 @@ def find_captures(folder: str | os.PathLike[str]) -> list[CaptureCandidate]:
                 out.append(CaptureCandidate(path=d / name, kind="flir", name=Path(name).stem))
     out.sort(key=lambda c: str(c.path))
     return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class CaptureSummary:
+    """A JSON-ready summary of one capture (what ``sedift-data inspect FILE`` prints).
+
+    ``data`` holds: ``source``, ``sha256``, ``format`` (container details), ``camera``,
+    ``visible`` and ``thermal`` sizes (width, height), ``raw`` and ``temp_c`` statistics,
+    ``time``, ``position``, ``params`` (with the atmospheric transmission) and ``pip``.
+    """
+
+    data: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as plain JSON types."""
+        return self.data
+
+    def to_text(self) -> str:
+        """A readable multi-line summary."""
+        d = self.data
+        fmt = d["format"]
+        if fmt.get("container") == "paired":
+            what = "paired layout"
+        else:
+            what = f"FLIR {fmt.get('container', '?').upper()}"
+            if fmt.get("app1_chunks"):
+                what += f", {fmt['app1_chunks']} APP1 chunks"
+            what += f", FFF {fmt.get('fff_byte_order', '?')}-endian v{fmt.get('fff_version', '?')}"
+        cam = d["camera"]
+        fov = f"{cam['fov_deg']:.1f}°" if cam["fov_deg"] is not None else "?"
+        lines = [
+            f"capture   {d['source']}  ({what})",
+            f"sha256    {d['sha256']}",
+            f"camera    {cam['model'] or '?'}  serial {cam['serial'] or '?'}  "
+            f"lens {cam['lens'] or '?'}  fov {fov}",
+        ]
+        vis = d["visible"]
+        lines.append(
+            "visible   " + (f"{vis['width']}x{vis['height']} (WxH)" if vis else "none")
+        )
+        raw, temp = d["raw"], d["temp_c"]
+        lines.append(
+            f"thermal   {raw['width']}x{raw['height']} (WxH), raw {raw['encoding']}: "
+            f"{raw['min']}..{raw['max']} (mean {raw['mean']:.1f})"
+        )
+        if temp["min"] is None:
+            lines.append("temp      no valid temperature")
+        else:
+            lines.append(
+                f"temp      {temp['min']:.2f} .. {temp['max']:.2f} °C (mean {temp['mean']:.2f}, "
+                f"centre {_num(temp['centre'], '.2f')}), {temp['nan_pixels']} NaN pixels"
+            )
+        t = d["time"]
+        if t["utc"] is not None:
+            zone = "" if t["tz_offset_min"] is None else f", UTC{_offset(t['tz_offset_min'])}"
+            local = f" (local {t['local']}{zone})" if t["local"] else ""
+            lines.append(f"time      {t['utc']}{local} from {t['source']}")
+        elif t["local"] is not None:
+            lines.append(f"time      {t['local']} local, zone unknown, from {t['source']}")
+        else:
+            lines.append("time      unknown")
+        pos = d["position"]
+        if pos is None:
+            lines.append("position  unknown")
+        else:
+            alt = f", alt {pos['alt_m']:.1f} m" if pos["alt_m"] is not None else ""
+            src = f" ({pos['source']})" if pos.get("source") else ""
+            lines.append(f"position  {pos['lat']:.6f}, {pos['lon']:.6f}{alt}{src}")
+        p = d["params"]
+        if p is None:
+            lines.append("params    none (temperatures taken as stored)")
+        else:
+            lines += [
+                f"object    emissivity {p['emissivity']:.3f}, distance {p['object_distance_m']:.2f} m, "
+                f"reflected {p['reflected_temp_c']:.2f} °C, air {p['atmospheric_temp_c']:.2f} °C, "
+                f"RH {p['relative_humidity'] * 100:.0f} %",
+                f"window    {p['ir_window_temp_c']:.2f} °C, transmission "
+                f"{p['ir_window_transmission']:.3f}; atmosphere tau {p['atmospheric_transmission']:.4f}",
+                f"planck    R1 {p['planck_r1']:.6g}  R2 {p['planck_r2']:.6g}  B {p['planck_b']:.6g}  "
+                f"F {p['planck_f']:.6g}  O {p['planck_o']:.6g}",
+                f"atmos     alpha {p['atm_alpha1']:.6g}/{p['atm_alpha2']:.6g}  "
+                f"beta {p['atm_beta1']:.6g}/{p['atm_beta2']:.6g}  X {p['atm_x']:.6g}",
+            ]
+        pip = d["pip"]
+        if pip is None:
+            lines.append("pip       none")
+        else:
+            lines.append(
+                f"pip       real2ir {pip['real2ir']:.4f}, offset ({pip['offset_x']}, "
+                f"{pip['offset_y']}), crop x {pip['x1']}..{pip['x2']} y {pip['y1']}..{pip['y2']}"
+            )
+        return "\n".join(lines)
+
+
+def _num(value: float | None, spec: str) -> str:
+    return "NaN" if value is None else format(value, spec)
+
+
+def _offset(minutes: int) -> str:
+    sign = "+" if minutes >= 0 else "-"
+    hh, mm = divmod(abs(minutes), 60)
+    return f"{sign}{hh:02d}:{mm:02d}"
+
+
+def _iso_time(value: datetime | None) -> str | None:
+    if value is None:
+        return None
+    text = value.isoformat(timespec="milliseconds")
+    return text.replace("+00:00", "Z")
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def summarize_capture(capture: Capture) -> CaptureSummary:
+    """Summarise a capture: sizes, raw and temperature statistics, time, position, parameters."""
+    from sedift_data.radiometry import atmospheric_transmission
+
+    raw = capture.raw
+    temp = capture.temp_c
+    finite = temp[np.isfinite(temp)]
+    h, w = raw.shape
+    centre = float(temp[h // 2, w // 2])
+    params = None
+    if capture.params is not None:
+        params = {
+            **capture.params.to_dict(),
+            "atmospheric_transmission": atmospheric_transmission(capture.params),
+        }
+    extra = dict(capture.extra)
+    position = None
+    if capture.position is not None:
+        position = {
+            "lat": capture.position.lat,
+            "lon": capture.position.lon,
+            "alt_m": capture.position.alt_m,
+            "source": extra.pop("position_source", None),
+        }
+    else:
+        extra.pop("position_source", None)
+    data: dict[str, Any] = {
+        "kind": "capture",
+        "source": str(capture.source),
+        "sha256": capture.sha256,
+        "format": extra,
+        "camera": {
+            "model": capture.camera.model,
+            "serial": capture.camera.serial,
+            "lens": capture.camera.lens,
+            "fov_deg": capture.camera.fov_deg,
+        },
+        "visible": None
+        if capture.visible is None
+        else {"width": int(capture.visible.shape[1]), "height": int(capture.visible.shape[0])},
+        "raw": {
+            "width": int(w),
+            "height": int(h),
+            "min": int(raw.min()),
+            "max": int(raw.max()),
+            "mean": float(raw.mean()),
+            "encoding": extra.get("raw_encoding", extra.get("raw_unit", "?")),
+        },
+        "temp_c": {
+            "min": float(finite.min()) if finite.size else None,
+            "max": float(finite.max()) if finite.size else None,
+            "mean": float(finite.mean(dtype=np.float64)) if finite.size else None,
+            "centre": _finite(centre),
+            "nan_pixels": int(temp.size - finite.size),
+        },
+        "time": {
+            "utc": _iso_time(capture.time_utc),
+            "local": _iso_time(capture.time_local),
+            "tz_offset_min": capture.tz_offset_min,
+            "source": capture.time_source,
+        },
+        "position": position,
+        "params": params,
+        "pip": None if capture.pip is None else dataclasses.asdict(capture.pip),
+    }
+    return CaptureSummary(data=data)
+
+
+def describe_capture(path: str | os.PathLike[str]) -> CaptureSummary:
+    """Read a capture (FLIR file or pair, as :func:`read_capture`) and summarise it.
+
+    Raises:
+        InputNotFoundError, FlirFormatError, CaptureFormatError: As :func:`read_capture`.
+    """
+    return summarize_capture(read_capture(path))

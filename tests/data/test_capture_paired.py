@@ -172,3 +172,17 @@ def test_bad_layouts(tmp_path: pathlib.Path) -> None:
     cv2.imwrite(str(root / "thermal" / "p.png"), np.zeros((4, 4), np.uint8))
     with pytest.raises(CaptureFormatError, match="uint8"):
         read_capture(root / "thermal" / "p.png")
+
+
+def test_summary_of_a_pair(tmp_path: pathlib.Path) -> None:
+    from sedift_data.capture import describe_capture
+
+    root = _layout(tmp_path / "s", [{"name": "a", "time_utc": "", "lat": "1", "lon": "2"}],
+                   {"a": _temps()})  # fmt: skip
+    summary = describe_capture(root / "thermal" / "a.tiff")
+    text = summary.to_text()
+    assert "(paired layout)" in text and "params    none" in text
+    assert "position  1.000000, 2.000000" in text and "time      unknown" in text
+    d = summary.to_dict()
+    assert d["raw"]["encoding"] == "centikelvin"
+    assert d["temp_c"]["min"] == float(_temps().min())
