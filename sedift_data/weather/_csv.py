@@ -48,7 +48,8 @@ def _parse_time(text: str, path: Path, line: int) -> int:
     try:
         t = datetime.fromisoformat(text.strip())
     except ValueError as err:
-        raise WeatherFileError(f"line {line}: time_utc {text!r} is not ISO 8601", path=path) from err
+        raise WeatherFileError(f"line {line}: time_utc {text!r} is not ISO 8601",
+                               path=path) from err
     if t.tzinfo is None or t.utcoffset() is None:
         raise WeatherFileError(f"line {line}: time_utc {text!r} has no zone; write it with 'Z' "
                                "or an offset such as +01:00", path=path)

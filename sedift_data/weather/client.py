@@ -51,7 +51,6 @@ __all__ = ["PrefetchStats", "SpanFailure", "WeatherClient"]
 logger = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[int, int], None]
-_EMPTY = CellSeries(0, np.zeros(0), np.zeros(0, np.int8), np.zeros(0, np.int64))
 
 
 @dataclass(frozen=True)
@@ -120,7 +119,9 @@ def _runs(hours: Sequence[int]) -> str:
     return ", ".join(out)
 
 
-def _spans(days: Iterable[int], *, merge_gap_days: int, max_span_days: int) -> list[tuple[int, int]]:
+def _spans(
+    days: Iterable[int], *, merge_gap_days: int, max_span_days: int
+) -> list[tuple[int, int]]:
     """Sorted day numbers -> inclusive ``(first, last)`` spans, merging gaps below
     ``merge_gap_days`` and splitting at ``max_span_days``."""
     ordered = sorted(set(days))
@@ -235,8 +236,10 @@ class WeatherClient:
             raise WeatherUnavailableError(
                 "no DWD station with known coordinates in the store; give the station list "
                 "(TU_Stundenwerte_Beschreibung_Stationen.txt) or the full zip", path=cfg.path)
-        best = min(located, key=lambda c: haversine_km(lat, lon, c.lat, c.lon))  # type: ignore[arg-type]
-        dist = haversine_km(lat, lon, best.lat, best.lon)  # type: ignore[arg-type]
+        dists = [haversine_km(lat, lon, float(c.lat), float(c.lon))  # type: ignore[arg-type]
+                 for c in located]
+        i_best = min(range(len(located)), key=dists.__getitem__)
+        best, dist = located[i_best], dists[i_best]
         if dist > cfg.max_station_km:
             raise WeatherUnavailableError(
                 f"nearest DWD station {best.cell} ({best.name}) is {dist:.0f} km from "

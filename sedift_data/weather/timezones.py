@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 from datetime import UTC, datetime
-from typing import Any, Protocol
+from typing import Any
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 __all__ = ["TIME_SOURCES", "resolve_capture_time", "zone_from_position"]
@@ -13,11 +13,6 @@ logger = logging.getLogger(__name__)
 
 #: The ``source`` values :func:`resolve_capture_time` returns.
 TIME_SOURCES = ("utc", "gps-position", "default-tz")
-
-
-class _HasLatLon(Protocol):
-    lat: float
-    lon: float
 
 
 def zone_from_position(lat: float, lon: float) -> str | None:

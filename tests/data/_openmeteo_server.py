@@ -12,7 +12,8 @@ It answers ``GET /v1/archive`` the way the real server does, from a known synthe
 - ``null`` for the most recent ``null_tail_hours`` and for chosen hours (``null_hours``);
 - scripted faults, consumed one per request: ``("status", 503)``, ``("429", "Daily API
   request limit exceeded. Please try again tomorrow.")``, ``("truncate",)`` (a 200 body cut
-  short), ``("stream-error",)`` (a 200 body ending in the streaming-error text).
+  short), ``("stream-error",)`` (a 200 body ending in the streaming-error text); ``()``
+  answers normally.
 
 Every request is recorded (``server.requests``: the parsed query of each).
 """
@@ -146,7 +147,7 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(404, _error(f"Unknown path {parts.path}"))
             return
         status, body = build_body(state, q)
-        if fault is not None:
+        if fault:  # () = answer normally
             kind = fault[0]
             if kind == "status":
                 status, body = fault[1], (fault[2] if len(fault) > 2 else b"Bad Gateway")

@@ -161,3 +161,15 @@ def test_store_path_from_environment(tmp_path: Path, monkeypatch: pytest.MonkeyP
     cfg = WeatherConfig()
     assert cfg.store_path == str(tmp_path / "env.sqlite")
     assert cfg.open_meteo_url == "http://127.0.0.1:9"
+
+
+def test_store_uses_wal_and_never_downgrades_final_rows(tmp_path: Path) -> None:
+    from sedift_data.weather import WeatherStore
+
+    store = WeatherStore(tmp_path / "s.sqlite")
+    assert store.conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    store.put_series("p", "m", "c", [10, 11], [1.0, 2.0], [True, False])
+    store.put_series("p", "m", "c", [10, 11], [5.0, 6.0], [False, False])  # a later recent fetch
+    series = store.read_cell("p", "m", "c")
+    assert series.first_hour == 10
+    assert series.temp_c.tolist() == [1.0, 6.0] and series.state.tolist() == [1, 2]

@@ -142,8 +142,8 @@ def test_daily_429_stops_resumably_and_stores_nothing_corrupt(server: RunningSer
                                                                tmp_path: Path) -> None:
     t = datetime(2024, 5, 10, 8, tzinfo=UTC)
     far = (HANNOVER[0] + 1.0, HANNOVER[1])  # a second cell: a second span
-    server.state.faults = [None, ("429", "Daily API request limit exceeded. "  # type: ignore[list-item]
-                                         "Please try again tomorrow.")]
+    daily = ("429", "Daily API request limit exceeded. Please try again tomorrow.")
+    server.state.faults = [(), daily]  # the first request answers normally
     c = make_client(server, tmp_path)
     queries = [WeatherQuery(t, *HANNOVER), WeatherQuery(t, *far)]
     with pytest.raises(WeatherRateLimitError, match=r"Daily API.*1 of 2 spans left.*rerun"):
