@@ -23,6 +23,26 @@ _LAZY: dict[str, str] = {
     "match_images": "sedift_model.evaluate.matching",
     "read_report": "sedift_model.evaluate.report",
     "roc_curve": "sedift_model.evaluate.roc",
+    "PredictConfig": "sedift_model.predict",  # the function: sedift_model.predict.predict
+    # network, training, checkpoints (issue 7)
+    "CheckpointInfo": "sedift_model.checkpoint",
+    "EpochSampler": "sedift_model.data",
+    "NetworkConfig": "sedift_model.config",
+    "Normalisation": "sedift_model.data",
+    "PatchDiscriminator": "sedift_model.discriminator",
+    "SediftDataset": "sedift_model.data",
+    "SediftUNet": "sedift_model.network",
+    "TrainConfig": "sedift_model.config",
+    "TrainResult": "sedift_model.train",
+    "build_discriminator": "sedift_model.discriminator",
+    "build_network": "sedift_model.network",
+    "compute_normalisation": "sedift_model.data",
+    "load_checkpoint": "sedift_model.checkpoint",
+    "load_vgg16_encoder": "sedift_model.vgg",
+    "masked_l1": "sedift_model.losses",
+    "read_checkpoint": "sedift_model.checkpoint",
+    "save_checkpoint": "sedift_model.checkpoint",
+    "train": "sedift_model.train",
 }
 
 __all__ = sorted(_LAZY)
