@@ -42,7 +42,7 @@ _LAZY: dict[str, str] = {
     "masked_l1": "sedift_model.losses",
     "read_checkpoint": "sedift_model.checkpoint",
     "save_checkpoint": "sedift_model.checkpoint",
-    "train": "sedift_model.train",
+    # not "train": sedift_model.train is the sub-package; use sedift_model.train.train
 }
 
 __all__ = sorted(_LAZY)

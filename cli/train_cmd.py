@@ -1,0 +1,194 @@
+"""``sedift train DATA --out RUN``: train the Se-DIFT network on a dataset's shards."""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from typing import Any
+
+import click
+
+
+def _size(ctx: click.Context, param: click.Parameter, value: str | None) -> Any:
+    if value is None:
+        return None
+    from sedift_model.config import parse_size
+
+    try:
+        return parse_size(value)
+    except ValueError as err:
+        raise click.BadParameter(str(err)) from None
+
+
+def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any:
+    if value is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected LO,HI (e.g. -20,60), got {value!r}") from None
+    return lo, hi
+
+
+@click.command()
+@click.argument("data", type=click.Path(path_type=pathlib.Path, file_okay=False))
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(path_type=pathlib.Path, file_okay=False),
+    required=True,
+    help="Run folder: metrics.csv, config.json, loss_curve.png, best.pt, last.pt.",
+)
+@click.option(
+    "--direction",
+    type=click.Choice(["rgb2thermal", "thermal2rgb"]),
+    default="rgb2thermal",
+    show_default=True,
+    help="Predict thermal (°C) from the gray RGB image, or the gray image from thermal.",
+)
+@click.option(
+    "--arch",
+    type=click.Choice(["regular", "augmented"]),
+    default="regular",
+    show_default=True,
+    help="'augmented' fuses the 72-hour air-temperature history into the coding.",
+)
+@click.option(
+    "--loss",
+    type=click.Choice(["l1", "l1+cgan"]),
+    default="l1",
+    show_default=True,
+    help="Masked L1 only, or L1 plus the PatchGAN conditional-GAN term.",
+)
+@click.option("--epochs", type=int, default=200, show_default=True, help="Maximum epochs.")
+@click.option(
+    "--patience",
+    type=int,
+    default=10,
+    show_default=True,
+    help="Stop after this many epochs without a better validation L1 (0 = never stop early).",
+)
+@click.option(
+    "--batch-size", type=int, default=4, show_default=True,
+    help="Samples per optimiser step (per process under torchrun).",
+)
+@click.option(
+    "--lr", type=float, default=1e-4, show_default=True,
+    help="Adam learning rate (the paper's 1e-4; small --width networks learn faster at 1e-3).",
+)
+@click.option(
+    "--weight-decay", type=float, default=1e-5, show_default=True,
+    help="L2 regularisation coefficient.",
+)
+@click.option("--alpha", type=float, default=100.0, show_default=True, help="Weight of the L1 term.")
+@click.option(
+    "--beta", type=float, default=1.0, show_default=True,
+    help="Weight of the cGAN term (with --loss l1+cgan).",
+)
+@click.option(
+    "--size",
+    callback=_size,
+    default=None,
+    metavar="HxW",
+    help="Down-scale samples to HxW (e.g. 96x128 or 240x320) for CPU runs [default: as stored].",
+)
+@click.option(
+    "--width", type=float, default=1.0, show_default=True,
+    help="Channel multiplier: 1.0 is the paper's network (42.8 M parameters), 0.125 a "
+    "CPU-friendly one.",
+)
+@click.option(
+    "--dropout", type=float, default=0.1, show_default=True,
+    help="Dropout on the coding and after each decoder stage.",
+)
+@click.option(
+    "--skip-dropout", type=float, default=0.5, show_default=True,
+    help="Dropout on the skip connections (the paper: much higher than elsewhere).",
+)
+@click.option(
+    "--target-range",
+    callback=_range,
+    default=None,
+    metavar="LO,HI",
+    help="Target values mapped to -1..1 [default: -20,60 °C for thermal, 0,255 for gray].",
+)
+@click.option("--no-augment", is_flag=True, help="Train without rotation/shift/scale/flip.")
+@click.option(
+    "--workers", type=int, default=0, show_default=True,
+    help="DataLoader worker processes (0 = load in the training process).",
+)
+@click.option(
+    "--cache/--no-cache",
+    default=None,
+    help="Keep decoded, down-scaled samples in memory [default: when they fit in 512 MiB].",
+)
+@click.option(
+    "--device", default="auto", show_default=True,
+    help="Torch device: auto (CUDA if available), cpu, cuda or cuda:N.",
+)
+@click.option("--amp", is_flag=True, help="Mixed precision (float16) on CUDA.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed (deterministic on CPU).")
+@click.option(
+    "--vgg16",
+    type=click.Path(path_type=pathlib.Path, dir_okay=False),
+    default=None,
+    help="Local torchvision-format VGG16 state dict to initialise the encoder (width 1.0 only; "
+    "nothing is downloaded).",
+)
+@click.option(
+    "--val-split", default="val", show_default=True,
+    help="Split to validate and early-stop on (train is used when it is empty).",
+)
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
+@click.option("--quiet", is_flag=True, help="No progress bar or per-epoch lines.")
+def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
+    """Train the Se-DIFT network on DATA (a folder from `sedift-data build-dataset`).
+
+    Writes RUN/metrics.csv (per-epoch losses, validation L1 overall and per category),
+    RUN/config.json, RUN/loss_curve.png, RUN/best.pt and RUN/last.pt. Under torchrun
+    (e.g. `torchrun --nproc_per_node 2 $(which sedift) train ...`) it trains with
+    DistributedDataParallel.
+
+    Example (a small CPU run): sedift train data/ --out runs/aug --arch augmented
+    --width 0.125 --size 96x128 --epochs 20 --lr 1e-3
+    """
+    from sedift_model.config import TrainConfig
+    from sedift_model.train import train as run_training
+
+    quiet = options.pop("quiet")
+    augment = not options.pop("no_augment")
+    try:
+        config = TrainConfig(data=data, out=out, augment=augment, **options)
+    except ValueError as err:
+        raise click.UsageError(str(err)) from None
+
+    unit = "°C" if config.direction == "rgb2thermal" else "gray levels"
+    unit_key = "val_l1_c" if config.direction == "rgb2thermal" else "val_l1_gray"
+
+    def on_epoch(row: dict[str, Any]) -> None:
+        if quiet:
+            return
+        mark = "  *best" if row.get("improved") else ""
+        click.echo(
+            f"epoch {row['epoch']:3d}  train loss {row['train_loss']:.4f}  "
+            f"val L1 {row['val_l1']:.4f} ({row[unit_key]:.2f} {unit}){mark}"
+        )
+
+    result = run_training(config, progress=not quiet, on_epoch=on_epoch)
+    if result.best_val_l1 is None or not math.isfinite(result.best_val_l1):
+        best = "no validation result"
+    else:
+        scale = result.normalisation.unit_to_target_scale
+        best = (
+            f"best val L1 {result.best_val_l1:.4f} ({result.best_val_l1 * scale:.2f} {unit}) "
+            f"at epoch {result.best_epoch}"
+        )
+    if result.rank != 0:
+        return
+    how = "stopped early" if result.stopped_early else "finished"
+    where = result.device + (f" x{result.world_size}" if result.world_size > 1 else "")
+    note = ""
+    if result.val_split != config.val_split:
+        note = f" (validated on {result.val_split}: split {config.val_split!r} is empty)"
+    click.echo(f"{how} after epoch {result.epochs} on {where}; {best}{note}")
+    click.echo(f"run: {result.run_dir}  (best.pt, last.pt, metrics.csv, loss_curve.png)")

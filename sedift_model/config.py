@@ -1,0 +1,262 @@
+"""Frozen configuration dataclasses of the model package (style.md section 6).
+
+A config *builds* modules; modules never read a config. Every config round-trips through
+``to_dict``/``from_dict`` (JSON-safe values), and the resolved training config is saved with
+every run (``RUN/config.json``) and inside every checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+__all__ = [
+    "DEFAULT_TARGET_RANGE",
+    "NetworkConfig",
+    "TrainConfig",
+    "parse_size",
+]
+
+Direction = Literal["rgb2thermal", "thermal2rgb"]
+Arch = Literal["regular", "augmented"]
+LossName = Literal["l1", "l1+cgan"]
+
+#: Fixed target ranges mapped to [-1, 1]: thermal in °C, gray in 8-bit levels. Fixed (not
+#: fitted), so that a prediction converts back to °C the same way for every dataset.
+DEFAULT_TARGET_RANGE: dict[str, tuple[float, float]] = {
+    "rgb2thermal": (-20.0, 60.0),
+    "thermal2rgb": (0.0, 255.0),
+}
+
+#: Fields that define the model or the data it sees; ``--resume`` refuses to change them.
+RESUME_FIXED_FIELDS = (
+    "direction",
+    "arch",
+    "loss",
+    "width",
+    "dropout",
+    "skip_dropout",
+    "size",
+    "target_range",
+    "seed",
+)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """Parse ``"HxW"`` (e.g. ``"96x128"``) into ``(H, W)``.
+
+    Raises:
+        ValueError: If it is not two positive integers joined by ``x``.
+    """
+    parts = text.lower().replace("*", "x").split("x")
+    try:
+        height, width = (int(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"size must look like HxW, e.g. 96x128; got {text!r}") from None
+    if height < 1 or width < 1:
+        raise ValueError(f"size must be positive, got {text!r}")
+    return height, width
+
+
+@dataclass(frozen=True, kw_only=True)
+class NetworkConfig:
+    """What builds a :class:`sedift_model.network.SediftUNet`.
+
+    Attributes:
+        arch: ``"regular"`` or ``"augmented"`` (72-hour temperature history fused in).
+        width: Channel multiplier (1.0 = the paper's network).
+        dropout: Dropout on the coding and after each decoder stage.
+        skip_dropout: Dropout on the skip connections.
+        negative_slope: Leaky ReLU slope.
+    """
+
+    arch: Arch = "regular"
+    width: float = 1.0
+    dropout: float = 0.1
+    skip_dropout: float = 0.5
+    negative_slope: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.arch not in ("regular", "augmented"):
+            raise ValueError(f"arch must be 'regular' or 'augmented', got {self.arch!r}")
+        if not (self.width > 0 and math.isfinite(self.width)):
+            raise ValueError(f"width must be > 0, got {self.width}")
+        for name in ("dropout", "skip_dropout"):
+            rate = getattr(self, name)
+            if not 0.0 <= rate < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {rate}")
+
+    def build(self) -> Any:
+        """Build the network (an ``nn.Module``; imports torch)."""
+        from sedift_model.network import build_network
+
+        return build_network(
+            self.arch,
+            width=self.width,
+            dropout=self.dropout,
+            skip_dropout=self.skip_dropout,
+            negative_slope=self.negative_slope,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> NetworkConfig:
+        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
+        return cls(**data)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrainConfig:
+    """Everything ``sedift train`` needs; saved as ``RUN/config.json``.
+
+    Attributes:
+        data: Dataset folder written by ``sedift-data build-dataset``.
+        out: Run folder (metrics.csv, config.json, loss_curve.png, best.pt, last.pt).
+        direction: ``"rgb2thermal"`` (predict °C from the gray RGB image) or
+            ``"thermal2rgb"`` (predict the gray image from the thermal one).
+        arch, width, dropout, skip_dropout: The network (see :class:`NetworkConfig`).
+        loss: ``"l1"`` (beta = 0) or ``"l1+cgan"`` (adds the PatchGAN, weight ``beta``).
+        alpha: Weight of the masked L1 term (paper: 100).
+        beta: Weight of the cGAN term when ``loss="l1+cgan"`` (paper: 1).
+        epochs: Maximum number of epochs (paper: 200).
+        patience: Stop when validation L1 has not improved for this many epochs (paper: 10).
+        batch_size: Samples per optimiser step (per process under DDP).
+        lr: Adam learning rate (paper: 1e-4), for the generator and the discriminator.
+        weight_decay: L2 regularisation coefficient (Adam's coupled weight decay).
+        size: ``(H, W)`` to down-scale samples to (e.g. (96, 128) for CPU runs); None = as
+            stored (480x640).
+        target_range: ``(lo, hi)`` of the target mapped linearly to [-1, 1] (°C for thermal,
+            gray levels for RGB); None = the direction's default, -20..60 °C or 0..255.
+        augment: Random joint rotation/shift/scale/flip of training samples.
+        workers: DataLoader worker processes (0 = load in the training process).
+        cache: Keep decoded, down-scaled samples in memory (True/False); None = only when
+            they fit in 512 MiB.
+        device: ``"auto"`` (CUDA if available), ``"cpu"``, ``"cuda"`` or ``"cuda:N"``.
+        amp: Mixed precision (float16 autocast + gradient scaling); CUDA only.
+        seed: Seeds weights, shuffling, augmentation and dropout (deterministic on CPU).
+        vgg16: Local torchvision-format VGG16 state dict for the encoder (width 1.0 only).
+        resume: Continue the run in ``out`` from ``out/last.pt``.
+        val_split: Split used for validation and early stopping.
+        norm_samples: Training samples read to estimate the input mean and weather stats.
+    """
+
+    data: Path
+    out: Path
+    direction: Direction = "rgb2thermal"
+    arch: Arch = "regular"
+    loss: LossName = "l1"
+    alpha: float = 100.0
+    beta: float = 1.0
+    epochs: int = 200
+    patience: int = 10
+    batch_size: int = 4
+    lr: float = 1e-4
+    weight_decay: float = 1e-5
+    width: float = 1.0
+    dropout: float = 0.1
+    skip_dropout: float = 0.5
+    size: tuple[int, int] | None = None
+    target_range: tuple[float, float] | None = None
+    augment: bool = True
+    workers: int = 0
+    cache: bool | None = None
+    device: str = "auto"
+    amp: bool = False
+    seed: int = 0
+    vgg16: Path | None = None
+    resume: bool = False
+    val_split: str = "val"
+    norm_samples: int = field(default=256)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data", Path(self.data))
+        object.__setattr__(self, "out", Path(self.out))
+        if self.vgg16 is not None:
+            object.__setattr__(self, "vgg16", Path(self.vgg16))
+        if self.size is not None:
+            object.__setattr__(self, "size", tuple(int(v) for v in self.size))
+        if self.direction not in DEFAULT_TARGET_RANGE:
+            raise ValueError(
+                f"direction must be 'rgb2thermal' or 'thermal2rgb', got {self.direction!r}"
+            )
+        if self.target_range is None:
+            object.__setattr__(self, "target_range", DEFAULT_TARGET_RANGE[self.direction])
+        else:
+            object.__setattr__(self, "target_range", tuple(float(v) for v in self.target_range))
+        self._validate()
+
+    def _validate(self) -> None:
+        if self.loss not in ("l1", "l1+cgan"):
+            raise ValueError(f"loss must be 'l1' or 'l1+cgan', got {self.loss!r}")
+        self.network_config()  # validates arch, width, dropout rates
+        for name in ("epochs", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("patience", "workers", "norm_samples"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("lr", "weight_decay", "alpha", "beta"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value}")
+        if self.size is not None and (len(self.size) != 2 or min(self.size) < 1):
+            raise ValueError(f"size must be (H, W) with positive values, got {self.size}")
+        lo, hi = self.target_range  # type: ignore[misc]
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ValueError(f"target_range must be (lo, hi) with hi > lo, got {(lo, hi)}")
+        if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
+            raise ValueError(f"device must be auto, cpu, cuda or cuda:N, got {self.device!r}")
+        if self.vgg16 is not None and self.width != 1.0:
+            raise ValueError(f"vgg16 weights need width 1.0 (the paper's network), got {self.width}")
+        if not self.val_split:
+            raise ValueError("val_split must name a split, e.g. 'val'")
+
+    def network_config(self) -> NetworkConfig:
+        """The :class:`NetworkConfig` this run trains."""
+        return NetworkConfig(
+            arch=self.arch, width=self.width, dropout=self.dropout, skip_dropout=self.skip_dropout
+        )
+
+    @property
+    def uses_gan(self) -> bool:
+        """True when the cGAN term (and so the discriminator) is part of the loss."""
+        return self.loss == "l1+cgan"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict (paths as strings, tuples as lists)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, Path):
+                value = str(value)
+            elif isinstance(value, tuple):
+                value = list(value)
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ValueError: For unknown keys or invalid values.
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown TrainConfig keys: {sorted(unknown)}")
+        values = dict(data)
+        for name in ("size", "target_range"):
+            if values.get(name) is not None:
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,395 @@
+"""Training samples: a torch Dataset over ``sedift_data.open_dataset`` selections.
+
+Per sample (``rgb2thermal``; ``thermal2rgb`` swaps the roles):
+
+- **input**: the RGB image converted to gray (ITU-R BT.601: 0.299 R + 0.587 G + 0.114 B),
+  scaled to [0, 1], mean-normalised: ``(gray - input_mean) / input_scale`` with ``input_mean``
+  the training split's mean gray level and ``input_scale`` 0.225 (ImageNet's standard deviation,
+  the range VGG16 weights expect). A thermal input is first mapped from its fixed °C range to
+  [0, 1]; its invalid pixels get the mean (0 after normalisation).
+- **target**: thermal °C mapped linearly from the fixed ``target_range`` (default -20..60 °C) to
+  [-1, 1] and clipped; a gray target maps 0..255 to [-1, 1]. Invalid pixels are 0 and masked.
+- **mask**: the sample's ``valid`` mask (pixels the thermal camera saw), in both directions.
+- **weather**: the 72-hour history, ``(temp_c - weather_mean_c) / weather_std_c`` (training
+  split statistics); a missing hour (NaN) becomes 0.
+
+``size=(H, W)`` down-scales input, target and mask (area averaging; the target is averaged
+over valid pixels only and a pixel stays valid when at least half of its area was). Training
+samples are augmented jointly: one random affine warp (rotation +-10 deg, scale 0.9..1.1, shift
++-10 %, horizontal flip with p=0.5) moves input, target and mask together; pixels whose target
+comes from outside the image or from invalid pixels become invalid. The augmentation is a
+function of ``(seed, epoch, index)`` only, so it is the same with 0 or N DataLoader workers, on
+resume, and under DDP.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset as TorchDataset
+from torch.utils.data import Sampler
+
+from sedift_data.errors import DatasetError
+
+__all__ = [
+    "EpochSampler",
+    "Normalisation",
+    "SediftDataset",
+    "compute_normalisation",
+]
+
+logger = logging.getLogger(__name__)
+
+_GRAY_WEIGHTS = np.array([0.299, 0.587, 0.114], dtype=np.float32)
+#: ImageNet's per-channel std averaged: the input scale pretrained VGG16 weights expect.
+INPUT_SCALE = 0.225
+#: Augmentation ranges (training only).
+MAX_ROTATION_DEG = 10.0
+SCALE_RANGE = (0.9, 1.1)
+MAX_SHIFT_FRACTION = 0.1
+#: °C range mapped to [0, 1] when thermal is the input (``thermal2rgb``).
+DEFAULT_THERMAL_INPUT_RANGE = (-20.0, 60.0)
+#: Samples cached per process at most (``cache=None`` decides with this budget).
+CACHE_BUDGET_BYTES = 512 * 2**20
+
+
+def rgb_to_gray(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 RGB -> (H, W) float32 gray levels 0..255 (BT.601 weights)."""
+    return np.asarray(rgb, dtype=np.float32) @ _GRAY_WEIGHTS
+
+
+@dataclass(frozen=True, kw_only=True)
+class Normalisation:
+    """How raw samples become network tensors and back; saved in every checkpoint.
+
+    Attributes:
+        direction: ``"rgb2thermal"`` or ``"thermal2rgb"``.
+        target_lo, target_hi: Target values mapped to -1 and +1 (°C, or gray levels).
+        input_lo, input_hi: Input values mapped to 0 and 1 before mean normalisation (gray
+            levels 0..255, or the thermal °C range).
+        input_mean: Mean of the [0, 1] input over the training samples.
+        input_scale: Divisor after subtracting the mean.
+        weather_mean_c, weather_std_c: Statistics of the weather history (°C).
+    """
+
+    direction: str
+    target_lo: float
+    target_hi: float
+    input_lo: float
+    input_hi: float
+    input_mean: float
+    input_scale: float = INPUT_SCALE
+    weather_mean_c: float = 0.0
+    weather_std_c: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.direction not in ("rgb2thermal", "thermal2rgb"):
+            raise ValueError(f"direction must be rgb2thermal or thermal2rgb: {self.direction!r}")
+        if not (self.target_hi > self.target_lo and self.input_hi > self.input_lo):
+            raise ValueError("ranges must have hi > lo")
+        if not (self.input_scale > 0 and self.weather_std_c > 0):
+            raise ValueError("input_scale and weather_std_c must be > 0")
+
+    # --- arrays (numpy, one image) -----------------------------------------------------------
+
+    def input_image(self, sample: Any) -> np.ndarray:
+        """(H, W) float32 network input of a ``sedift_data`` Sample (see module docstring)."""
+        if self.direction == "rgb2thermal":
+            unit = rgb_to_gray(sample.rgb) / 255.0
+        else:
+            unit = (np.asarray(sample.thermal, np.float32) - self.input_lo) / (
+                self.input_hi - self.input_lo
+            )
+            unit = np.where(np.asarray(sample.valid, bool), np.clip(unit, 0.0, 1.0), np.nan)
+        out = (unit - np.float32(self.input_mean)) / np.float32(self.input_scale)
+        return np.nan_to_num(out, nan=0.0).astype(np.float32)
+
+    def target_image(self, sample: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(target, mask)``: (H, W) float32 in [-1, 1] (0 where invalid), (H, W) bool."""
+        mask = np.asarray(sample.valid, dtype=bool)
+        if self.direction == "rgb2thermal":
+            values = np.asarray(sample.thermal, dtype=np.float32)
+            mask = mask & np.isfinite(values)
+        else:
+            values = rgb_to_gray(sample.rgb)
+        target = self.to_unit(values)
+        return np.where(mask, target, 0.0).astype(np.float32), mask
+
+    def to_unit(self, values: np.ndarray) -> np.ndarray:
+        """Target units (°C or gray) -> [-1, 1], clipped."""
+        span = self.target_hi - self.target_lo
+        unit = 2.0 * (np.asarray(values, np.float32) - self.target_lo) / span - 1.0
+        return np.clip(unit, -1.0, 1.0).astype(np.float32)
+
+    def from_unit(self, unit: np.ndarray) -> np.ndarray:
+        """Network output in [-1, 1] -> target units (°C for thermal, gray levels for RGB)."""
+        span = self.target_hi - self.target_lo
+        return ((np.asarray(unit, np.float32) + 1.0) * 0.5 * span + self.target_lo).astype(
+            np.float32
+        )
+
+    @property
+    def unit_to_target_scale(self) -> float:
+        """Multiply an L1 in [-1, 1] units by this to get it in °C (or gray levels)."""
+        return (self.target_hi - self.target_lo) / 2.0
+
+    def weather_vector(self, weather_c: np.ndarray) -> np.ndarray:
+        """(72,) °C -> (72,) float32 normalised, NaN -> 0."""
+        out = (np.asarray(weather_c, np.float32) - self.weather_mean_c) / self.weather_std_c
+        return np.nan_to_num(out, nan=0.0).astype(np.float32)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Normalisation:
+        """Inverse of :meth:`to_dict`."""
+        return cls(**data)
+
+
+def compute_normalisation(
+    dataset: Any,
+    *,
+    direction: str,
+    target_range: tuple[float, float],
+    n_samples: int = 256,
+) -> Normalisation:
+    """Estimate the input mean and weather statistics from (a subset of) training samples.
+
+    Args:
+        dataset: A ``sedift_data`` Dataset (the training selection).
+        direction: ``"rgb2thermal"`` or ``"thermal2rgb"``.
+        target_range: Fixed ``(lo, hi)`` of the target (°C for thermal, gray levels for RGB).
+        n_samples: Read at most this many samples, evenly spaced.
+
+    Returns:
+        The :class:`Normalisation`.
+
+    Raises:
+        DatasetError: If the dataset is empty.
+    """
+    if len(dataset) == 0:
+        raise DatasetError("no training samples to compute the normalisation from")
+    target_lo, target_hi = target_range
+    if direction == "rgb2thermal":
+        input_lo, input_hi = 0.0, 255.0
+    else:
+        input_lo, input_hi = DEFAULT_THERMAL_INPUT_RANGE
+    count = max(1, min(n_samples, len(dataset)))
+    positions = np.unique(np.linspace(0, len(dataset) - 1, count).round().astype(int))
+    sums = 0.0
+    pixels = 0
+    weather = []
+    for i in positions:
+        sample = dataset[int(i)]
+        if direction == "rgb2thermal":
+            unit = rgb_to_gray(sample.rgb) / 255.0
+        else:
+            valid = np.asarray(sample.valid, bool) & np.isfinite(sample.thermal)
+            unit = np.clip((sample.thermal[valid] - input_lo) / (input_hi - input_lo), 0, 1)
+        sums += float(np.sum(unit, dtype=np.float64))
+        pixels += unit.size
+        weather.append(np.asarray(sample.weather, np.float64))
+    all_weather = np.concatenate(weather)
+    finite = all_weather[np.isfinite(all_weather)]
+    weather_mean = float(finite.mean()) if finite.size else 0.0
+    weather_std = float(finite.std()) if finite.size else 1.0
+    return Normalisation(
+        direction=direction,
+        target_lo=float(target_lo),
+        target_hi=float(target_hi),
+        input_lo=float(input_lo),
+        input_hi=float(input_hi),
+        input_mean=sums / pixels if pixels else 0.5,
+        weather_mean_c=weather_mean,
+        # a floor: a dataset from a single day must not blow the vector up
+        weather_std_c=max(weather_std, 1.0),
+    )
+
+
+def _resize(
+    image: np.ndarray, target: np.ndarray, mask: np.ndarray, size: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    import cv2
+
+    height, width = size
+    if image.shape == (height, width):
+        return image, target, mask
+    interp = cv2.INTER_AREA if height <= image.shape[0] else cv2.INTER_LINEAR
+    image = cv2.resize(image, (width, height), interpolation=interp)
+    weight = mask.astype(np.float32)
+    w = cv2.resize(weight, (width, height), interpolation=interp)
+    t = cv2.resize(target * weight, (width, height), interpolation=interp)
+    new_mask = w >= 0.5
+    target = np.where(new_mask, t / np.maximum(w, 1e-6), 0.0).astype(np.float32)
+    return image.astype(np.float32), target, new_mask
+
+
+def _augment(
+    image: np.ndarray, target: np.ndarray, mask: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One random affine warp applied to all three arrays (see module docstring)."""
+    import cv2
+
+    height, width = image.shape
+    angle = rng.uniform(-MAX_ROTATION_DEG, MAX_ROTATION_DEG)
+    scale = rng.uniform(*SCALE_RANGE)
+    shift = rng.uniform(-MAX_SHIFT_FRACTION, MAX_SHIFT_FRACTION, size=2) * (width, height)
+    flip = rng.random() < 0.5
+    centre = ((width - 1) / 2.0, (height - 1) / 2.0)
+    dst_from_src = np.vstack([cv2.getRotationMatrix2D(centre, angle, scale), [0, 0, 1]])
+    dst_from_src[:2, 2] += shift
+    if flip:
+        flip_x = np.array([[-1.0, 0, width - 1], [0, 1, 0], [0, 0, 1]])
+        dst_from_src = flip_x @ dst_from_src
+    matrix = dst_from_src[:2]
+    size = (width, height)
+    image = cv2.warpAffine(
+        image, matrix, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101
+    )
+    weight = mask.astype(np.float32)
+    w = cv2.warpAffine(weight, matrix, size, flags=cv2.INTER_LINEAR, borderValue=0.0)
+    t = cv2.warpAffine(target * weight, matrix, size, flags=cv2.INTER_LINEAR, borderValue=0.0)
+    # valid only where every source pixel of the interpolation was valid and inside
+    new_mask = w >= 0.999
+    target = np.where(new_mask, t / np.maximum(w, 1e-6), 0.0).astype(np.float32)
+    return image, target, new_mask
+
+
+class SediftDataset(TorchDataset):  # type: ignore[type-arg]
+    """Network-ready samples of a ``sedift_data`` Dataset selection.
+
+    Args:
+        dataset: ``sedift_data.open_dataset(...).select(...)`` (any view).
+        normalisation: How to turn samples into tensors (:func:`compute_normalisation`, or the
+            one stored in a checkpoint).
+        size: ``(H, W)`` to down-scale to, or None for the stored size.
+        augment: Random joint augmentation (training); False for validation/prediction.
+        seed: Seeds the augmentation.
+        cache: Keep decoded, down-scaled samples in memory (per process); None = only when
+            all of them fit in 512 MiB.
+
+    Items: ``ds[i]`` or ``ds[(i, epoch)]`` (the epoch varies the augmentation; what
+    :class:`EpochSampler` yields) is a dict: ``input`` (1, H, W) float32, ``target`` (1, H, W)
+    float32 in [-1, 1] (0 where invalid), ``mask`` (1, H, W) float32 {0, 1}, ``weather``
+    (72,) float32, ``index`` int, ``category`` str.
+    """
+
+    def __init__(
+        self,
+        dataset: Any,
+        normalisation: Normalisation,
+        *,
+        size: tuple[int, int] | None = None,
+        augment: bool = False,
+        seed: int = 0,
+        cache: bool | None = None,
+    ) -> None:
+        self.dataset = dataset
+        self.normalisation = normalisation
+        self.size = None if size is None else (int(size[0]), int(size[1]))
+        self.augment = bool(augment)
+        self.seed = int(seed)
+        if cache is None:
+            height, width = self.size or (dataset.height, dataset.width)
+            cache = len(dataset) * height * width * 9 <= CACHE_BUDGET_BYTES
+        self.cache = bool(cache)
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]] = {}
+        self._categories = [str(c) for c in dataset.meta["category"]]
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    @property
+    def categories(self) -> list[str]:
+        """Category of every sample, in order."""
+        return list(self._categories)
+
+    def _prepared(self, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]:
+        hit = self._cache.get(index)
+        if hit is not None:
+            return hit
+        sample = self.dataset[index]
+        image = self.normalisation.input_image(sample)
+        target, mask = self.normalisation.target_image(sample)
+        if self.size is not None:
+            image, target, mask = _resize(image, target, mask, self.size)
+        weather = self.normalisation.weather_vector(sample.weather)
+        item = (image, target, mask, weather, self._categories[index])
+        if self.cache:
+            self._cache[index] = item
+        return item
+
+    def __getitem__(self, key: int | tuple[int, int]) -> dict[str, Any]:
+        if isinstance(key, tuple):
+            index, epoch = int(key[0]), int(key[1])
+        else:
+            index, epoch = int(key), 0
+        if not 0 <= index < len(self):
+            raise IndexError(f"sample index {index} out of range 0..{len(self) - 1}")
+        image, target, mask, weather, category = self._prepared(index)
+        if self.augment:
+            rng = np.random.default_rng([self.seed, epoch, index])
+            image, target, mask = _augment(image, target, mask, rng)
+        return {
+            "input": torch.from_numpy(np.ascontiguousarray(image, np.float32))[None],
+            "target": torch.from_numpy(np.ascontiguousarray(target, np.float32))[None],
+            "mask": torch.from_numpy(mask.astype(np.float32))[None],
+            "weather": torch.from_numpy(weather.copy()),
+            "index": index,
+            "category": category,
+        }
+
+
+class EpochSampler(Sampler):  # type: ignore[type-arg]
+    """Yields ``(index, epoch)`` keys: a seeded shuffle per epoch, split over DDP ranks.
+
+    The order of epoch ``e`` is a function of ``(seed, e)`` only (resumable). With
+    ``world_size > 1`` the permutation is padded by wrapping to a multiple of the world size and
+    rank ``r`` takes every ``world_size``-th key from ``r`` (as ``DistributedSampler``).
+
+    Args:
+        n: Number of samples.
+        seed: Seeds the shuffles.
+        shuffle: Permute (training) or keep order.
+        rank, world_size: This process's share under DDP.
+    """
+
+    def __init__(
+        self, n: int, *, seed: int = 0, shuffle: bool = True, rank: int = 0, world_size: int = 1
+    ) -> None:
+        if n < 0 or world_size < 1 or not 0 <= rank < world_size:
+            raise ValueError(f"bad sampler arguments n={n} rank={rank} world_size={world_size}")
+        self.n = n
+        self.seed = seed
+        self.shuffle = shuffle
+        self.rank = rank
+        self.world_size = world_size
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Select the epoch whose order (and augmentation) to yield next."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return math.ceil(self.n / self.world_size) if self.n else 0
+
+    def __iter__(self) -> Iterator[tuple[int, int]]:
+        if self.n == 0:
+            return iter(())
+        if self.shuffle:
+            order = np.random.default_rng([self.seed, self.epoch]).permutation(self.n)
+        else:
+            order = np.arange(self.n)
+        total = len(self) * self.world_size
+        order = np.resize(order, total)  # wraps around to pad
+        mine = order[self.rank :: self.world_size]
+        return iter([(int(i), self.epoch) for i in mine])

@@ -1,0 +1,141 @@
+"""Training: run files, exact resume, early stopping, cGAN, config validation."""
+
+from __future__ import annotations
+
+import csv
+import json
+import pathlib
+
+import pytest
+import torch
+
+from sedift_data.errors import CheckpointError
+from sedift_data.testing import write_tiny_dataset
+from sedift_model.checkpoint import load_checkpoint, read_checkpoint
+from sedift_model.config import TrainConfig, parse_size
+from sedift_model.train import train
+
+# tiny and fast: 32x32 samples, width 1/16 (about 170 k parameters)
+FAST = {"width": 1 / 16, "size": (32, 32), "batch_size": 3, "lr": 1e-3}
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    return write_tiny_dataset(
+        tmp_path_factory.mktemp("tiny") / "data", n_per_split=(6, 3, 3), size_hw=(32, 40)
+    )
+
+
+def _config(data: pathlib.Path, out: pathlib.Path, **changes: object) -> TrainConfig:
+    return TrainConfig(data=data, out=out, **{**FAST, **changes})  # type: ignore[arg-type]
+
+
+def test_run_writes_its_files(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    run = tmp_path / "run"
+    seen: list[int] = []
+    result = train(
+        _config(data_dir, run, epochs=2, arch="augmented"),
+        progress=False,
+        on_epoch=lambda row: seen.append(row["epoch"]),
+    )
+    assert seen == [1, 2] and result.epochs == 2 and not result.stopped_early
+    with open(run / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["epoch"]) for r in rows] == [1, 2]
+    for column in ("train_loss", "train_l1", "val_l1", "val_l1_c", "val_l1_urban",
+                   "val_l1_nature", "val_l1_object", "improved"):
+        assert column in rows[0], column
+    assert float(rows[0]["val_l1_c"]) == pytest.approx(40.0 * float(rows[0]["val_l1"]), rel=1e-6)
+    doc = json.loads((run / "config.json").read_text())
+    assert doc["config"]["arch"] == "augmented" and doc["world_size"] == 1
+    assert doc["normalisation"]["target_lo"] == -20.0
+    assert (run / "loss_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    net, info = load_checkpoint(run / "best.pt")
+    assert info.epoch == result.best_epoch and info.arch == "augmented"
+    assert info.size == (32, 32)
+    last = read_checkpoint(run / "last.pt")
+    assert last["epoch"] == 2 and "optimizer" in last and last["rng"]["torch"] is not None
+    assert sorted(p.name for p in run.iterdir()) == [
+        "best.pt", "config.json", "last.pt", "loss_curve.png", "metrics.csv"
+    ]
+
+
+def test_resume_continues_exactly(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    whole = train(_config(data_dir, tmp_path / "whole", epochs=4), progress=False)
+    train(_config(data_dir, tmp_path / "split", epochs=2), progress=False)
+    resumed = train(_config(data_dir, tmp_path / "split", epochs=4, resume=True), progress=False)
+    assert resumed.epochs == 4
+    a, b = whole.network.state_dict(), resumed.network.state_dict()
+    assert a.keys() == b.keys()
+    for key in a:
+        assert torch.equal(a[key], b[key]), key
+    assert [r["val_l1"] for r in resumed.history] == [r["val_l1"] for r in whole.history]
+    with open(tmp_path / "split" / "metrics.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 4
+
+
+def test_existing_run_is_not_overwritten_and_resume_checks_the_config(
+    data_dir: pathlib.Path, tmp_path: pathlib.Path
+) -> None:
+    run = tmp_path / "run"
+    with pytest.raises(CheckpointError, match=r"last\.pt: checkpoint file not found"):
+        train(_config(data_dir, run, epochs=1, resume=True), progress=False)
+    train(_config(data_dir, run, epochs=1), progress=False)
+    with pytest.raises(CheckpointError, match="--resume"):
+        train(_config(data_dir, run, epochs=2), progress=False)
+    with pytest.raises(CheckpointError, match=r"width: 0\.0625 -> 0\.125"):
+        train(_config(data_dir, run, epochs=2, resume=True, width=0.125), progress=False)
+
+
+def test_early_stopping(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    # lr 0: the weights never change, so validation never improves after epoch 1
+    result = train(_config(data_dir, tmp_path / "r", epochs=10, patience=2, lr=0.0),
+                   progress=False)
+    assert result.stopped_early
+    assert result.epochs == 3 and result.best_epoch == 1
+    assert [r["improved"] for r in result.history] == [1, 0, 0]
+
+
+def test_l1_cgan_trains_the_discriminator(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    result = train(_config(data_dir, tmp_path / "gan", epochs=1, loss="l1+cgan"), progress=False)
+    row = result.history[0]
+    assert row["train_gan_d"] > 0 and row["train_gan_g"] > 0
+    assert row["train_loss"] == pytest.approx(100 * row["train_l1"] + row["train_gan_g"],
+                                              rel=1e-5)
+    last = read_checkpoint(tmp_path / "gan" / "last.pt")
+    assert last["discriminator"] is not None and last["disc_optimizer"] is not None
+
+
+def test_empty_validation_split_falls_back_to_train(tmp_path: pathlib.Path) -> None:
+    data = write_tiny_dataset(tmp_path / "data", n_per_split=(4, 0, 1), size_hw=(32, 32))
+    result = train(_config(data, tmp_path / "r", epochs=1), progress=False)
+    assert result.val_split == "train"
+    assert result.best_val_l1 is not None
+
+
+def test_validation_l1_falls_for_the_augmented_network(tmp_path: pathlib.Path) -> None:
+    # the tiny dataset's thermal target depends on the weather: the augmented network learns it
+    data = write_tiny_dataset(tmp_path / "data", n_per_split=(12, 4, 0), size_hw=(32, 48))
+    result = train(
+        TrainConfig(data=data, out=tmp_path / "r", arch="augmented", width=1 / 8,
+                    batch_size=4, lr=2e-3, epochs=8, seed=0),
+        progress=False,
+    )
+    val = [r["val_l1"] for r in result.history]
+    assert min(val[-3:]) < 0.8 * val[0], val
+
+
+def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
+    cfg = TrainConfig(data=tmp_path, out=tmp_path / "r", size=(96, 128), direction="thermal2rgb")
+    assert cfg.target_range == (0.0, 255.0)
+    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    assert parse_size("96x128") == (96, 128)
+    for bad in ({"epochs": 0}, {"lr": -1.0}, {"arch": "huge"}, {"direction": "x2y"},
+                {"target_range": (5.0, 5.0)}, {"device": "tpu"}, {"skip_dropout": 1.0},
+                {"width": 0.5, "vgg16": "vgg.pth"}):
+        with pytest.raises(ValueError):
+            TrainConfig(data=tmp_path, out=tmp_path, **bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="HxW"):
+        parse_size("96by128")
+    with pytest.raises(ValueError, match="unknown"):
+        TrainConfig.from_dict({"data": "d", "out": "o", "colour": "red"})
