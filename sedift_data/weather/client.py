@@ -44,7 +44,14 @@ from sedift_data.weather.history import (
     history_hours,
     hour_to_datetime,
 )
-from sedift_data.weather.store import ABSENT, VOLATILE, CellInfo, CellSeries, WeatherStore
+from sedift_data.weather.store import (
+    ABSENT,
+    FINAL,
+    VOLATILE,
+    CellInfo,
+    CellSeries,
+    WeatherStore,
+)
 
 __all__ = ["PrefetchStats", "SpanFailure", "WeatherClient"]
 
@@ -504,31 +511,11 @@ class WeatherClient:
         margin = cfg.max_gap_hours
         lo, hi = first - margin, last + margin
         temp, state, _ = self._series(cell).window(lo, hi)
-        if cfg.provider == "open-meteo" and (state == ABSENT).any():
+        if cfg.provider == "open-meteo" and (state != FINAL).any():
             if cfg.offline:
-                self._cache.pop(cell, None)  # another process may have filled the store
-                temp, state, _ = self._series(cell).window(lo, hi)
-                core = np.flatnonzero(state[margin : margin + HOURS] == ABSENT)
-                if core.size:
-                    missing = [first + int(i) for i in core]
-                    raise WeatherUnavailableError(
-                        f"offline, and the weather store lacks {len(missing)} of the 72 hours "
-                        f"before {q.time_utc:%Y-%m-%dT%H:%M:%SZ} for {cfg.provider} cell {cell}"
-                        f": {_runs(missing)}; run 'sedift-data weather prefetch' on a "
-                        "connected machine (same --store) first", path=cfg.store_path)
+                temp, state = self._offline_window(q, cell, first)
             else:
-                needed = self._needed_hours(cell, lo, hi, int(self._clock() // 3600))
-                if needed:
-                    self._run_plan(self._plan({cell: set(needed)}), None)
-                    temp, state, _ = self._series(cell).window(lo, hi)
-                refused = sorted({self._failed[(cell, (first + i) // 24)]
-                                  for i in range(HOURS)
-                                  if state[margin + i] == ABSENT
-                                  and (cell, (first + i) // 24) in self._failed})
-                if refused:
-                    raise WeatherUnavailableError(
-                        f"Open-Meteo refused the data for {q.time_utc:%Y-%m-%dT%H:%M:%SZ} at "
-                        f"cell {cell}: {'; '.join(refused)}")
+                temp, state = self._fetch_window(q, cell, first)
         values, interpolated, complete = fill_gaps(
             temp, first_hour=lo, margin=margin, max_gap_hours=cfg.max_gap_hours,
             allow_gaps=cfg.allow_gaps,
@@ -536,6 +523,42 @@ class WeatherClient:
                  f"({cfg.provider} {cell})")
         return WeatherHistory(values, interpolated, cfg.provider, cell, self.model,
                               hour_to_datetime(first), complete)
+
+    def _offline_window(self, q: WeatherQuery, cell: str, first: int) -> tuple[Any, Any]:
+        """Offline: reread the cell (another process may have filled the store), then
+        insist that every one of the 72 hours is stored."""
+        margin = self.config.max_gap_hours
+        lo, hi = first - margin, first + HOURS - 1 + margin
+        temp, state, _ = self._series(cell).window(lo, hi)
+        if (state[margin : margin + HOURS] == ABSENT).any():
+            self._cache.pop(cell, None)
+            temp, state, _ = self._series(cell).window(lo, hi)
+        core = np.flatnonzero(state[margin : margin + HOURS] == ABSENT)
+        if core.size:
+            missing = [first + int(i) for i in core]
+            raise WeatherUnavailableError(
+                f"offline, and the weather store lacks {len(missing)} of the 72 hours before "
+                f"{q.time_utc:%Y-%m-%dT%H:%M:%SZ} for {self.provider} cell {cell}: "
+                f"{_runs(missing)}; run 'sedift-data weather prefetch' on a connected machine "
+                "(same --store) first", path=self.config.store_path)
+        return temp, state
+
+    def _fetch_window(self, q: WeatherQuery, cell: str, first: int) -> tuple[Any, Any]:
+        """Online: fetch what the window lacks (or holds only as stale non-final values)."""
+        margin = self.config.max_gap_hours
+        lo, hi = first - margin, first + HOURS - 1 + margin
+        needed = self._needed_hours(cell, lo, hi, int(self._clock() // 3600))
+        if needed:
+            self._run_plan(self._plan({cell: set(needed)}), None)
+        temp, state, _ = self._series(cell).window(lo, hi)
+        refused = sorted({self._failed[(cell, (first + i) // 24)] for i in range(HOURS)
+                          if state[margin + i] == ABSENT
+                          and (cell, (first + i) // 24) in self._failed})
+        if refused:
+            raise WeatherUnavailableError(
+                f"Open-Meteo refused the data for {q.time_utc:%Y-%m-%dT%H:%M:%SZ} at cell "
+                f"{cell}: {'; '.join(refused)}")
+        return temp, state
 
     def export_csv(self, path: str | Path, *, cell: str | None = None) -> int:
         """Write this provider/model's stored hours as a weather CSV (``time_utc,temp_c``

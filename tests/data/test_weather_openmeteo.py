@@ -228,3 +228,25 @@ def test_no_internet_guard_is_active() -> None:
 
     with pytest.raises(ConnectionRefusedError, match="loopback only"):
         socket.create_connection(("192.0.2.1", 80), timeout=1)
+
+
+def test_non_final_values_are_reused_within_the_ttl_then_refetched(server: RunningServer,
+                                                                    tmp_path: Path) -> None:
+    server.state.now_utc = datetime(2024, 6, 15, 12, tzinfo=UTC)
+    server.state.null_tail_hours = 24
+    t = datetime(2024, 6, 13, 10, tzinfo=UTC)  # window inside the last 7 days: non-final
+    c = make_client(server, tmp_path)
+    c.history(t, *HANNOVER)
+    with pytest.raises(WeatherGapError):
+        c.history(t + timedelta(hours=30), *HANNOVER)  # touches the null tail
+    with pytest.raises(WeatherGapError):
+        c.history(t + timedelta(hours=31), *HANNOVER)
+    # one request for 06-10..06-13, one for the new day 06-14; the null tail is not asked
+    # for again in the same run
+    assert server.n_requests == 2
+    server.state.now_utc += timedelta(hours=1)
+    make_client(server, tmp_path).history(t, *HANNOVER)
+    assert server.n_requests == 2  # within volatile_ttl_h: reused
+    server.state.now_utc += timedelta(hours=6)
+    make_client(server, tmp_path).history(t, *HANNOVER)
+    assert server.n_requests == 3  # stale: fetched again
