@@ -3,7 +3,8 @@
 ::
 
     folder/
-      pairs.csv            name,time_utc,lat,lon,alt_m[,<RadiometricParams fields>][,camera_model,camera_serial]
+      pairs.csv            name,time_utc,lat,lon,alt_m
+                           [,<RadiometricParams fields>][,camera_model,camera_serial]
       rgb/NAME.jpg|.jpeg|.png
       thermal/NAME.tiff|.tif|.png    16-bit raw counts, or float32 °C (TIFF)
 
@@ -49,7 +50,9 @@ _csv_cache: dict[Path, tuple[float, int, dict[str, dict[str, str]]]] = {}
 def is_paired_folder(folder: Path) -> bool:
     """True when ``folder`` holds ``pairs.csv``, ``rgb/`` and ``thermal/``."""
     return (
-        (folder / PAIRS_CSV).is_file() and (folder / "rgb").is_dir() and (folder / "thermal").is_dir()
+        (folder / PAIRS_CSV).is_file()
+        and (folder / "rgb").is_dir()
+        and (folder / "thermal").is_dir()
     )
 
 
@@ -226,8 +229,7 @@ def read_pair(path: Path, *, decode_visible: bool = True) -> Capture:
         finite = temp_c[np.isfinite(temp_c)]
         if finite.size and (finite.min() < -273.15 or finite.max() > 2000.0):
             raise CaptureFormatError(
-                f"float thermal image ranges {finite.min():.1f}..{finite.max():.1f}; "
-                "expected °C",
+                f"float thermal image ranges {finite.min():.1f}..{finite.max():.1f}; expected °C",
                 path=thermal_path,
             )
         if params is not None:

@@ -254,9 +254,7 @@ class CaptureSummary:
             f"lens {cam['lens'] or '?'}  fov {fov}",
         ]
         vis = d["visible"]
-        lines.append(
-            "visible   " + (f"{vis['width']}x{vis['height']} (WxH)" if vis else "none")
-        )
+        lines.append("visible   " + (f"{vis['width']}x{vis['height']} (WxH)" if vis else "none"))
         raw, temp = d["raw"], d["temp_c"]
         lines.append(
             f"thermal   {raw['width']}x{raw['height']} (WxH), raw {raw['encoding']}: "
@@ -290,12 +288,16 @@ class CaptureSummary:
             lines.append("params    none (temperatures taken as stored)")
         else:
             lines += [
-                f"object    emissivity {p['emissivity']:.3f}, distance {p['object_distance_m']:.2f} m, "
-                f"reflected {p['reflected_temp_c']:.2f} °C, air {p['atmospheric_temp_c']:.2f} °C, "
+                f"object    emissivity {p['emissivity']:.3f}, "
+                f"distance {p['object_distance_m']:.2f} m, "
+                f"reflected {p['reflected_temp_c']:.2f} °C, "
+                f"air {p['atmospheric_temp_c']:.2f} °C, "
                 f"RH {p['relative_humidity'] * 100:.0f} %",
                 f"window    {p['ir_window_temp_c']:.2f} °C, transmission "
-                f"{p['ir_window_transmission']:.3f}; atmosphere tau {p['atmospheric_transmission']:.4f}",
-                f"planck    R1 {p['planck_r1']:.6g}  R2 {p['planck_r2']:.6g}  B {p['planck_b']:.6g}  "
+                f"{p['ir_window_transmission']:.3f}; "
+                f"atmosphere tau {p['atmospheric_transmission']:.4f}",
+                f"planck    R1 {p['planck_r1']:.6g}  R2 {p['planck_r2']:.6g}  "
+                f"B {p['planck_b']:.6g}  "
                 f"F {p['planck_f']:.6g}  O {p['planck_o']:.6g}",
                 f"atmos     alpha {p['atm_alpha1']:.6g}/{p['atm_alpha2']:.6g}  "
                 f"beta {p['atm_beta1']:.6g}/{p['atm_beta2']:.6g}  X {p['atm_x']:.6g}",

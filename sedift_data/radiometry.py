@@ -73,7 +73,9 @@ class RadiometricParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            if isinstance(value, bool) or not isinstance(
+                value, (int, float, np.floating, np.integer)
+            ):
                 raise ValueError(f"RadiometricParams.{f.name} must be a number, got {value!r}")
             if not math.isfinite(float(value)):
                 raise ValueError(f"RadiometricParams.{f.name} must be finite, got {value!r}")
@@ -157,9 +159,9 @@ def atmospheric_transmission(params: RadiometricParams) -> float:
 
 def _planck_raw(temp_c: float, p: RadiometricParams) -> float:
     """Blackbody radiance of a temperature, in raw units (model step 1)."""
-    return p.planck_r1 / (p.planck_r2 * (math.exp(p.planck_b / (temp_c + _KELVIN)) - p.planck_f)) - (
-        p.planck_o
-    )
+    return p.planck_r1 / (
+        p.planck_r2 * (math.exp(p.planck_b / (temp_c + _KELVIN)) - p.planck_f)
+    ) - (p.planck_o)
 
 
 def _gain_offset(p: RadiometricParams) -> tuple[float, float]:
@@ -233,14 +235,20 @@ def temp_c_to_raw(
     gain, offset = _gain_offset(params)
     t = np.asarray(temp_c, dtype=np.float64)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        obj = params.planck_r1 / (
-            params.planck_r2 * (np.exp(params.planck_b / (t + _KELVIN)) - params.planck_f)
-        ) - params.planck_o
+        obj = (
+            params.planck_r1
+            / (params.planck_r2 * (np.exp(params.planck_b / (t + _KELVIN)) - params.planck_f))
+            - params.planck_o
+        )
         raw = (obj + offset) / gain
     if not as_uint16:
         return raw
     rounded = np.rint(raw)
-    if not np.all(np.isfinite(rounded)) or rounded.min(initial=0) < 0 or rounded.max(initial=0) > 65535:
+    if (
+        not np.all(np.isfinite(rounded))
+        or rounded.min(initial=0) < 0
+        or rounded.max(initial=0) > 65535
+    ):
         bad = t[~(np.isfinite(rounded) & (rounded >= 0) & (rounded <= 65535))]
         raise ValueError(
             f"temperatures {bad.ravel()[:3].tolist()} °C map outside the uint16 raw range "

@@ -160,15 +160,19 @@ def parse_fff(data: bytes) -> FffStream:
     """
     n = len(data)
     if n < HEADER_SIZE:
-        raise FlirFormatError(f"FFF stream is {n} bytes, shorter than its {HEADER_SIZE}-byte header")
+        raise FlirFormatError(
+            f"FFF stream is {n} bytes, shorter than its {HEADER_SIZE}-byte header"
+        )
     if data[:4] not in FFF_MAGICS:
         raise FlirFormatError(f"FFF stream starts with {data[:4]!r}, expected b'FFF\\x00'")
     creator = data[4:20].split(b"\x00", 1)[0].decode("latin-1")
-    for order, fmt in (("big", ">"), ("little", "<")):
-        (version,) = struct.unpack_from(fmt + "I", data, 0x14)
-        if 100 <= version < 200:
-            break
-    else:
+    # ExifTool's rule: the version, read big-endian, must be 100..199, else try little-endian
+    order, fmt = "big", ">"
+    (version,) = struct.unpack_from(">I", data, 0x14)
+    if not 100 <= version < 200:
+        order, fmt = "little", "<"
+        (version,) = struct.unpack_from("<I", data, 0x14)
+    if not 100 <= version < 200:
         raise FlirFormatError(
             f"unsupported FFF version (0x{struct.unpack_from('>I', data, 0x14)[0]:08x}); "
             "expected 100..199 in either byte order"
@@ -227,7 +231,9 @@ def build_fff(
     body = bytearray()
     offset = first
     for k, (typ, sub, ver, payload) in enumerate(records):
-        directory += struct.pack(fmt + "HHIIIIIII", typ, sub, ver, k + 1, offset, len(payload), 0, 0, 0)
+        directory += struct.pack(
+            fmt + "HHIIIIIII", typ, sub, ver, k + 1, offset, len(payload), 0, 0, 0
+        )
         body += payload
         offset += len(payload)
     return bytes(header) + bytes(directory) + bytes(body)

@@ -89,7 +89,9 @@ class _Tiff:
         if entry is None or entry[0] != 5:
             return []
         vals = struct.unpack(self.f + f"{2 * entry[1]}I", entry[2])
-        return [num / den if den else math.nan for num, den in zip(vals[::2], vals[1::2])]
+        return [
+            num / den if den else math.nan for num, den in zip(vals[::2], vals[1::2], strict=True)
+        ]
 
 
 def parse_exif(data: bytes) -> ExifInfo:
@@ -243,7 +245,9 @@ def build_exif(
         ]
         if position.alt_m is not None:
             gps_entries.append(_entry(5, 1, 1, bytes([1 if position.alt_m < 0 else 0])))
-            gps_entries.append(_entry(6, 5, 1, _rational([(round(abs(position.alt_m) * 100), 100)])))
+            gps_entries.append(
+                _entry(6, 5, 1, _rational([(round(abs(position.alt_m) * 100), 100)]))
+            )
     n0 = len(base) + bool(sub_entries) + bool(gps_entries)
     probe = _pack_ifd([*base, *[_entry(0xFFFF, 4, 1, b"\0" * 4)] * (n0 - len(base))], ifd0_at)
     next_at = ifd0_at + len(probe)

@@ -143,7 +143,9 @@ def parse_raw_data(payload: bytes, subtype: int) -> RawImage:
             )
         img = _imdecode(data, cv2.IMREAD_UNCHANGED, "RawData PNG")
         if img.shape != (h, w) or img.dtype != np.uint16:
-            raise FlirFormatError(f"RawData PNG decoded to {img.shape} {img.dtype}, expected {h}x{w}")
+            raise FlirFormatError(
+                f"RawData PNG decoded to {img.shape} {img.dtype}, expected {h}x{w}"
+            )
         swapped = img.byteswap()
         # FLIR writes the PNG's 16-bit samples little-endian (against the PNG spec). Keep the
         # spec order only when it is clearly smoother; ties (flat or noise-like) follow FLIR.
@@ -224,10 +226,11 @@ def parse_embedded_image(payload: bytes) -> npt.NDArray[np.uint8]:
             raise FlirFormatError("embedded JPEG is truncated (no end-of-image marker)")
         if (jw, jh) != (w, h):
             logger.warning("embedded JPEG is %dx%d, its record says %dx%d", jw, jh, w, h)
-        bgr = _imdecode(data, cv2.IMREAD_COLOR, "embedded JPEG")
-        if bgr.shape[:2] != (jh, jw):
-            raise FlirFormatError(f"embedded JPEG decoded to {bgr.shape}, expected {jh}x{jw}")
-        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        rgb_flag = getattr(cv2, "IMREAD_COLOR_RGB", None)  # OpenCV >= 4.10 decodes to RGB
+        img = _imdecode(data, cv2.IMREAD_COLOR if rgb_flag is None else rgb_flag, "embedded JPEG")
+        if img.shape != (jh, jw, 3):
+            raise FlirFormatError(f"embedded JPEG decoded to {img.shape}, expected {jh}x{jw}x3")
+        return img if rgb_flag is not None else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     if data.startswith(PNG_SIGNATURE):
         pw, ph, depth, colour = _png_ihdr(data)
         if pw * ph > MAX_VISIBLE_PIXELS or pw == 0 or ph == 0 or depth != 8 or colour != 2:
@@ -424,7 +427,7 @@ def build_camera_info(
         enc = text.encode("utf-8")[: size - 1]
         buf[offset : offset + len(enc)] = enc
     struct.pack_into(f + "f", buf, 0x1B4, camera.fov_deg if camera.fov_deg is not None else 0.0)
-    struct.pack_into(f + "i", buf, 0x308, int(round(params.planck_o)))
+    struct.pack_into(f + "i", buf, 0x308, round(params.planck_o))
     struct.pack_into(f + "f", buf, 0x30C, params.planck_r2)
     lo, hi = raw_range
     struct.pack_into(f + "HH", buf, 0x310, lo, hi)

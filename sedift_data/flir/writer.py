@@ -41,7 +41,9 @@ ByteOrder = Literal["big", "little"]
 def _check_raw(raw: npt.ArrayLike) -> npt.NDArray[np.uint16]:
     arr = np.asarray(raw)
     if arr.ndim != 2 or arr.dtype != np.uint16 or 0 in arr.shape:
-        raise ValueError(f"raw must be a non-empty (H, W) uint16 array, got {arr.dtype} {arr.shape}")
+        raise ValueError(
+            f"raw must be a non-empty (H, W) uint16 array, got {arr.dtype} {arr.shape}"
+        )
     if arr.shape[0] > 65535 or arr.shape[1] > 65535:
         raise ValueError(f"raw of shape {arr.shape} does not fit FLIR's 16-bit sizes")
     return np.ascontiguousarray(arr)
@@ -77,7 +79,7 @@ def build_fff(
     humidity_percent: bool = False,
     visible_quality: int = 92,
 ) -> bytes:
-    """Build an FFF stream (the bytes a ``.fff`` file holds). Arguments as :func:`write_flir_jpeg`."""
+    """Build an FFF stream (the bytes of a ``.fff`` file); arguments as :func:`write_flir_jpeg`."""
     counts = _check_raw(raw)
     h, w = counts.shape
     records: list[tuple[int, int, int, bytes]] = []
@@ -118,7 +120,7 @@ def _render(raw: npt.NDArray[np.uint16], params: RadiometricParams, quality: int
 
     temp = raw_to_temp_c(raw, params)
     finite = temp[np.isfinite(temp)]
-    lo, hi = (np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0))
+    lo, hi = np.percentile(finite, [1, 99]) if finite.size else (0.0, 1.0)
     scale = 255.0 / max(float(hi - lo), 1e-6)
     grey = np.clip((np.nan_to_num(temp, nan=float(lo)) - lo) * scale, 0, 255).astype(np.uint8)
     bgr = cv2.applyColorMap(grey, cv2.COLORMAP_INFERNO)

@@ -8,8 +8,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 from click.testing import CliRunner
-
 from sedift_cli.data import cli
+
 from sedift_data.capture import PipInfo, Position
 from sedift_data.flir import write_flir_jpeg
 from sedift_data.radiometry import RadiometricParams, temp_c_to_raw
@@ -59,7 +59,9 @@ def test_inspect_json(tmp_path: pathlib.Path) -> None:
 
 
 def test_inspect_real_sample(shared_samples: pathlib.Path) -> None:
-    result = CliRunner().invoke(cli, ["inspect", str(shared_samples / "flir" / "flir_one_example.jpg")])
+    result = CliRunner().invoke(
+        cli, ["inspect", str(shared_samples / "flir" / "flir_one_example.jpg")]
+    )
     assert result.exit_code == 0, result.output
     assert "position  49.010702, 8.418383 (flir-gps)" in result.output
     assert "2017-09-08T14:04:36.266Z" in result.output

@@ -27,14 +27,22 @@ def _write(path: pathlib.Path, **kw: object) -> pathlib.Path:
 
 def test_read_capture_flir_contract(tmp_path: pathlib.Path) -> None:
     t = datetime(2025, 1, 2, 3, 4, 5, 6000, tzinfo=UTC)
-    path = _write(tmp_path / "c.jpg", time_utc=t, tz_offset_min=330, position=Position(12.5, 77.25, 900.0))
+    path = _write(
+        tmp_path / "c.jpg", time_utc=t, tz_offset_min=330, position=Position(12.5, 77.25, 900.0)
+    )
     cap = read_capture(path)
     assert isinstance(cap, Capture)
-    assert cap.visible is not None and cap.visible.dtype == np.uint8 and cap.visible.shape == (64, 48, 3)
+    assert (
+        cap.visible is not None
+        and cap.visible.dtype == np.uint8
+        and cap.visible.shape == (64, 48, 3)
+    )
     assert np.abs(cap.visible[0, 0].astype(int) - (10, 120, 240)).max() <= 3  # RGB order
     assert cap.raw.dtype == np.uint16 and cap.raw.shape == (32, 24)
     assert cap.temp_c.dtype == np.float32 and cap.temp_c.shape == (32, 24)
-    assert abs(float(cap.temp_c[0, 0]) - 5.0) < 0.05 and abs(float(cap.temp_c[-1, -1]) - 45.0) < 0.05
+    assert (
+        abs(float(cap.temp_c[0, 0]) - 5.0) < 0.05 and abs(float(cap.temp_c[-1, -1]) - 45.0) < 0.05
+    )
     assert cap.time_utc == t and cap.time_source == "flir-camerainfo"
     assert cap.time_local == datetime(2025, 1, 2, 8, 34, 5, 6000)
     assert cap.position == Position(12.5, 77.25, 900.0)
@@ -58,12 +66,12 @@ def test_read_capture_fff_and_no_visible(tmp_path: pathlib.Path) -> None:
 
 
 def test_read_capture_errors_name_the_file(tmp_path: pathlib.Path) -> None:
-    with pytest.raises(InputNotFoundError, match="nope.jpg"):
+    with pytest.raises(InputNotFoundError, match=r"nope\.jpg"):
         read_capture(tmp_path / "nope.jpg")
     plain = tmp_path / "plain.jpg"
     import cv2
 
-    ok, buf = cv2.imencode(".jpg", np.zeros((8, 8, 3), np.uint8))
+    _, buf = cv2.imencode(".jpg", np.zeros((8, 8, 3), np.uint8))
     plain.write_bytes(buf.tobytes())
     with pytest.raises(FlirFormatError, match=r"plain\.jpg: no FLIR APP1 segment"):
         read_capture(plain)

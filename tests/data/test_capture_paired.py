@@ -140,7 +140,9 @@ def test_find_captures_mixes_flir_and_pairs(tmp_path: pathlib.Path) -> None:
         ({"emissivity": "0"}, "emissivity"),
     ],
 )
-def test_bad_rows_give_typed_errors(tmp_path: pathlib.Path, row: dict[str, str], match: str) -> None:
+def test_bad_rows_give_typed_errors(
+    tmp_path: pathlib.Path, row: dict[str, str], match: str
+) -> None:
     raw = temp_c_to_raw(_temps(), PARAMS, as_uint16=True)
     full = {"name": "p", "time_utc": "", "lat": "", "lon": "", "alt_m": "", **_param_cols(PARAMS)}
     full.update(row)
@@ -152,7 +154,7 @@ def test_bad_rows_give_typed_errors(tmp_path: pathlib.Path, row: dict[str, str],
 def test_bad_layouts(tmp_path: pathlib.Path) -> None:
     raw = temp_c_to_raw(_temps(), PARAMS, as_uint16=True)
     root = _layout(tmp_path / "nop", [{"name": "p", "time_utc": ""}], {"p": raw})
-    with pytest.raises(CaptureFormatError, match="raw counts.*no radiometric columns"):
+    with pytest.raises(CaptureFormatError, match=r"raw counts.*no radiometric columns"):
         read_capture(root / "thermal" / "p.png")
     root = _layout(tmp_path / "typo", [{"name": "p", "emisivity": "0.9"}], {"p": raw})
     with pytest.raises(CaptureFormatError, match="unknown column"):

@@ -47,7 +47,7 @@ def _scene(h: int = 64, w: int = 48, seed: int = 0) -> tuple[np.ndarray, np.ndar
     raw = temp_c_to_raw(temp, PARAMS, as_uint16=True)
     vis = np.zeros((h * 2, w * 2, 3), np.uint8)
     vis[..., 0] = 200
-    vis[: h, :, 1] = 90
+    vis[:h, :, 1] = 90
     return raw, vis
 
 

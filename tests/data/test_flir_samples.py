@@ -28,7 +28,9 @@ def _ref_time_utc(text: str) -> datetime:
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_raw_matches_reference_exactly(shared_samples: pathlib.Path, reference: dict, name: str) -> None:
+def test_raw_matches_reference_exactly(
+    shared_samples: pathlib.Path, reference: dict, name: str
+) -> None:
     ref = reference[name]["raw_thermal"]
     im = read_flir(shared_samples / "flir" / name)
     assert im.raw.dtype == np.uint16
@@ -40,7 +42,9 @@ def test_raw_matches_reference_exactly(shared_samples: pathlib.Path, reference: 
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_temperatures_match_reference(shared_samples: pathlib.Path, reference: dict, name: str) -> None:
+def test_temperatures_match_reference(
+    shared_samples: pathlib.Path, reference: dict, name: str
+) -> None:
     ref = reference[name]
     im = read_flir(shared_samples / "flir" / name)
     r, c = ref["raw_thermal"]["center_index_row_col"]

@@ -35,13 +35,20 @@ def _raw2temp_scalar(s: float, p: RadiometricParams) -> float:
     """A literal, scalar transcription of flir-format.md section 3, steps 1-7 (RH in percent)."""
     rh_pct = p.relative_humidity * 100
     at = p.atmospheric_temp_c
-    h2o = (rh_pct / 100) * math.exp(1.5587 + 0.06939 * at - 0.00027816 * at**2 + 0.00000068455 * at**3)
-    tau = p.atm_x * math.exp(-math.sqrt(p.object_distance_m / 2) * (p.atm_alpha1 + p.atm_beta1 * math.sqrt(h2o))) + (
-        1 - p.atm_x
-    ) * math.exp(-math.sqrt(p.object_distance_m / 2) * (p.atm_alpha2 + p.atm_beta2 * math.sqrt(h2o)))
+    h2o = (rh_pct / 100) * math.exp(
+        1.5587 + 0.06939 * at - 0.00027816 * at**2 + 0.00000068455 * at**3
+    )
+    tau = p.atm_x * math.exp(
+        -math.sqrt(p.object_distance_m / 2) * (p.atm_alpha1 + p.atm_beta1 * math.sqrt(h2o))
+    ) + (1 - p.atm_x) * math.exp(
+        -math.sqrt(p.object_distance_m / 2) * (p.atm_alpha2 + p.atm_beta2 * math.sqrt(h2o))
+    )
 
     def planck(t: float) -> float:
-        return p.planck_r1 / (p.planck_r2 * (math.exp(p.planck_b / (t + 273.15)) - p.planck_f)) - p.planck_o
+        return (
+            p.planck_r1 / (p.planck_r2 * (math.exp(p.planck_b / (t + 273.15)) - p.planck_f))
+            - p.planck_o
+        )
 
     e, irt = p.emissivity, p.ir_window_transmission
     refl = (1 - e) / e * planck(p.reflected_temp_c)
@@ -49,7 +56,10 @@ def _raw2temp_scalar(s: float, p: RadiometricParams) -> float:
     wind = (1 - irt) / (e * tau * irt) * planck(p.ir_window_temp_c)
     atm2 = (1 - tau) / (e * tau * irt * tau) * planck(at)
     obj = s / (e * tau * irt * tau) - (refl + atm1 + wind + atm2)
-    return p.planck_b / math.log(p.planck_r1 / (p.planck_r2 * (obj + p.planck_o)) + p.planck_f) - 273.15
+    return (
+        p.planck_b / math.log(p.planck_r1 / (p.planck_r2 * (obj + p.planck_o)) + p.planck_f)
+        - 273.15
+    )
 
 
 def test_transmission_matches_reference_value() -> None:
@@ -76,7 +86,9 @@ def test_reference_centre_pixel_e40() -> None:
 def test_simplified_model_when_no_attenuation() -> None:
     p = RadiometricParams.nominal(emissivity=1.0, object_distance_m=0.0)
     s = 15000.0
-    want = p.planck_b / math.log(p.planck_r1 / (p.planck_r2 * (s + p.planck_o)) + p.planck_f) - 273.15
+    want = (
+        p.planck_b / math.log(p.planck_r1 / (p.planck_r2 * (s + p.planck_o)) + p.planck_f) - 273.15
+    )
     assert float(raw_to_temp_c(s, p, dtype=np.float64)) == pytest.approx(want, abs=1e-9)
 
 
@@ -86,8 +98,15 @@ def test_simplified_model_when_no_attenuation() -> None:
         RadiometricParams.nominal(),
         E40,
         RadiometricParams.nominal(planck_f=1.65, emissivity=0.7, object_distance_m=30.0),
-        RadiometricParams(planck_r1=16671.0, planck_r2=0.0466, planck_b=1428.0, planck_o=-267.0,
-                          atm_x=0.732, relative_humidity=0.9, atmospheric_temp_c=-10.0),
+        RadiometricParams(
+            planck_r1=16671.0,
+            planck_r2=0.0466,
+            planck_b=1428.0,
+            planck_o=-267.0,
+            atm_x=0.732,
+            relative_humidity=0.9,
+            atmospheric_temp_c=-10.0,
+        ),
     ],
 )
 def test_inverse_round_trip_over_range(params: RadiometricParams) -> None:
