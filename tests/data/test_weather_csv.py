@@ -173,3 +173,17 @@ def test_store_uses_wal_and_never_downgrades_final_rows(tmp_path: Path) -> None:
     series = store.read_cell("p", "m", "c")
     assert series.first_hour == 10
     assert series.temp_c.tolist() == [1.0, 6.0] and series.state.tolist() == [1, 2]
+
+
+def test_agrees_with_the_synthetic_session_weather(tmp_path: Path) -> None:
+    """The synthetic session's own window (its ground truth) and ours must be the same hours."""
+    synth = pytest.importorskip("sedift_data.synth._weather")
+    series = synth.make_weather_series(start_utc=T0, hours=10 * 24, lat=52.37, lon=9.73, seed=3)
+    path = tmp_path / "weather.csv"
+    path.write_text(series.to_csv_text())
+    c = client(tmp_path, path)
+    for minutes in (72 * 60, 100 * 60 + 17, 10 * 24 * 60 - 1):
+        t = T0 + timedelta(minutes=minutes)
+        hist = c.history(t, 52.37, 9.73)
+        np.testing.assert_allclose(hist.temp_c, series.history(t), atol=0.006)  # CSV: 0.01 °C
+        assert not hist.interpolated.any()
