@@ -1,0 +1,190 @@
+"""evaluate(): the core on constructed items (known answers) and end to end on a tiny run."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import cv2
+import numpy as np
+import pytest
+
+from sedift_model.evaluate import matching as matching_mod
+from sedift_model.evaluate.evaluate import EvalItem, EvaluationConfig, evaluate, evaluate_items
+from sedift_model.evaluate.matching import MatchingConfig
+from sedift_model.evaluate.report import read_report, render_tables
+
+
+def _scene(seed: int, shape: tuple[int, int] = (96, 128)) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    img = np.zeros(shape, np.float32)
+    for _ in range(25):
+        x, y = int(rng.integers(0, shape[1])), int(rng.integers(0, shape[0]))
+        cv2.circle(img, (x, y), int(rng.integers(2, 10)), float(rng.uniform(-1, 1)), -1)
+    return img
+
+
+def _items(kind: str, n: int = 6) -> list[EvalItem]:
+    rng = np.random.default_rng(1)
+    out = []
+    for k in range(n):
+        target = _scene(k)
+        if kind == "identical":
+            pred = target.copy()
+        else:
+            pred = cv2.GaussianBlur(rng.uniform(-1, 1, target.shape).astype(np.float32), (0, 0), 1.5)
+        out.append(EvalItem(
+            image_id=f"i{k}", category=("object", "urban", "nature")[k % 3],
+            input_unit=cv2.GaussianBlur(rng.uniform(-1, 1, target.shape).astype(np.float32),
+                                        (0, 0), 1.5),
+            prediction=pred, target=target, valid=np.ones(target.shape, bool), unit_to_c=40.0,
+            index=k,
+        ))
+    return out
+
+
+def test_core_identical_prediction_beats_noise_baseline() -> None:
+    cfg = MatchingConfig(features=("sift", "orb"))
+    res = evaluate_items(_items("identical"), matching=cfg, thermal_target=True)
+    assert res.l1.l1["all"] == pytest.approx(0.0)
+    assert res.l1.l1_c is not None and res.l1.l1_c["all"] == pytest.approx(0.0)
+    assert res.l1.n_images["all"] == 6
+    for f in ("sift", "orb"):
+        pred, base = res.matching[f]["prediction"], res.matching[f]["no_prediction"]
+        assert pred.auc is not None and pred.auc > 0.95, (f, pred)
+        assert pred.eer is not None and pred.eer < 0.05
+        assert pred.n_correct > 0.9 * pred.n_matches
+        assert base.n_correct < 0.1 * base.n_matches
+
+
+def test_core_l1_in_units_and_celsius() -> None:
+    items = _items("noise", n=3)
+    res = evaluate_items(items, matching=MatchingConfig(features=("orb",)), thermal_target=True,
+                         baseline=False)
+    expected = [float(np.abs(i.prediction - i.target).mean()) for i in items]
+    assert res.l1.l1["object"] == pytest.approx(expected[0], rel=1e-6)
+    assert res.l1.l1["all"] == pytest.approx(np.mean(expected), rel=1e-6)
+    assert res.l1.l1_c is not None
+    assert res.l1.l1_c["all"] == pytest.approx(40.0 * np.mean(expected), rel=1e-6)
+    assert set(res.matching["orb"]) == {"prediction"}
+
+
+def test_core_reports_surf_unavailable(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(matching_mod, "feature_unavailable",
+                        lambda f: "patented, excluded" if f == "surf" else None)
+    import importlib
+
+    ev = importlib.import_module("sedift_model.evaluate.evaluate")  # the module, not the function
+    monkeypatch.setattr(ev, "feature_unavailable", matching_mod.feature_unavailable)
+    res = evaluate_items(_items("identical", 2), matching=MatchingConfig(features=("sift", "surf")),
+                         thermal_target=False)
+    assert res.matching["surf"]["prediction"].unavailable == "patented, excluded"
+    assert res.matching["sift"]["prediction"].auc is not None
+
+
+# ------------------------------------------------------------------------ end to end (torch)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, pathlib.Path]:
+    """A tiny dataset and two constructed (untrained, seeded) checkpoints, one per arch."""
+    torch = pytest.importorskip("torch")
+    from sedift_data import open_dataset
+    from sedift_data.testing import write_tiny_dataset
+    from sedift_model.checkpoint import save_checkpoint
+    from sedift_model.config import TrainConfig
+    from sedift_model.data import compute_normalisation
+
+    root = tmp_path_factory.mktemp("tiny")
+    data = write_tiny_dataset(root / "data", n_per_split=(6, 3, 6), size_hw=(48, 64), seed=0)
+    out: dict[str, pathlib.Path] = {"data": data}
+    for direction, arch in (("rgb2thermal", "regular"), ("rgb2thermal", "augmented"),
+                            ("thermal2rgb", "regular")):
+        cfg = TrainConfig(data=data, out=root / f"{arch}-{direction}", direction=direction,
+                          arch=arch, width=0.0625, epochs=1)
+        norm = compute_normalisation(open_dataset(data).select(split="train"),
+                                     direction=direction, target_range=cfg.target_range)
+        torch.manual_seed(0)
+        net = cfg.network_config().build()
+        cfg.out.mkdir()
+        path = save_checkpoint(cfg.out / "best.pt", {
+            "network": cfg.network_config().to_dict(),
+            "state_dict": net.state_dict(),
+            "epoch": 1,
+            "normalisation": norm.to_dict(),
+            "config": cfg.to_dict(),
+        })
+        out[f"{arch}-{direction}"] = path
+    return out
+
+
+def test_evaluate_writes_report_tables_and_plots(tiny_run: dict[str, pathlib.Path],
+                                                 tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "eval"
+    report = evaluate(EvaluationConfig(checkpoint=tiny_run["augmented-rgb2thermal"],
+                                       data=tiny_run["data"], out=out, n_examples=2))
+    assert report.direction == "rgb2thermal" and report.label == "Augmented, L1"
+    assert report.n_images == 6
+    assert report.l1.n_images["all"] == 6
+    assert report.l1.l1_c is not None and np.isfinite(report.l1.l1_c["all"])
+    # the °C figure is the unit figure times half the -20..60 °C span
+    assert report.l1.l1_c["all"] == pytest.approx(40.0 * report.l1.l1["all"], rel=1e-5)
+    for name in ("report.json", "tables.md", "roc_sift.png", "roc_orb.png", "examples.png"):
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 100
+    surf = report.matching["surf"]["prediction"]
+    if matching_mod.feature_unavailable("surf"):
+        assert surf.unavailable and "roc_surf.png" not in report.files
+        assert "SURF | unavailable" in (out / "tables.md").read_text()
+    again = read_report(out)
+    assert again.to_dict() == json.loads((out / "report.json").read_text())
+    assert again.l1.l1["all"] == pytest.approx(report.l1.l1["all"])
+    assert "Augmented, L1" in render_tables([again])
+
+
+def test_evaluate_thermal2rgb_and_limits(tiny_run: dict[str, pathlib.Path]) -> None:
+    report = evaluate(EvaluationConfig(
+        checkpoint=tiny_run["regular-thermal2rgb"], data=tiny_run["data"], max_images=3,
+        matching=MatchingConfig(features=("orb",)), n_examples=0))
+    assert report.direction == "thermal2rgb"
+    assert report.n_images == 3
+    assert report.l1.l1_c is None
+    assert set(report.matching) == {"orb"}
+
+
+def test_evaluate_empty_split_is_a_clear_error(tiny_run: dict[str, pathlib.Path]) -> None:
+    from sedift_data.errors import DatasetError
+
+    with pytest.raises(DatasetError, match="unknown split"):
+        evaluate(EvaluationConfig(checkpoint=tiny_run["regular-rgb2thermal"],
+                                  data=tiny_run["data"], split="nosuch"))
+
+
+def test_evaluate_bad_checkpoint_is_a_clear_error(tiny_run: dict[str, pathlib.Path],
+                                                  tmp_path: pathlib.Path) -> None:
+    from sedift_data.errors import CheckpointError
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError):
+        evaluate(EvaluationConfig(checkpoint=bad, data=tiny_run["data"]))
+
+
+def test_config_round_trip_and_validation(tmp_path: pathlib.Path) -> None:
+    cfg = EvaluationConfig(checkpoint=tmp_path / "a.pt", data=tmp_path, max_images=3,
+                           matching=MatchingConfig(features=("sift",)))
+    assert EvaluationConfig.from_dict(cfg.to_dict()) == cfg
+    for bad in ({"n_examples": -1}, {"max_images": 0}, {"batch_size": 0}, {"device": "tpu"},
+                {"split": ""}):
+        with pytest.raises(ValueError):
+            EvaluationConfig(checkpoint=tmp_path / "a.pt", data=tmp_path, **bad)
+
+
+def test_public_names_resolve_to_the_functions() -> None:
+    import sedift_model
+    import sedift_model.evaluate.plots  # noqa: F401  (a late sub-module import must not rebind)
+    from sedift_model.evaluate import evaluate as fn
+
+    assert callable(fn) and fn.__name__ == "evaluate"
+    assert sedift_model.roc_curve.__module__ == "sedift_model.evaluate.roc"
+    assert sedift_model.compare_reports.__name__ == "compare_reports"
