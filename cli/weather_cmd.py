@@ -135,6 +135,9 @@ def prefetch(capture_dirs: tuple[Path, ...], **opts: Any) -> None:
                                              sorted(result.time_sources.items())))
     click.echo(f"cells: {s.cells}  spans fetched: {s.spans}  requests: {s.requests}  "
                f"hours stored: {s.hours_stored}  imported rows: {s.imported_rows}")
+    if opts.get("offline") and s.hours_missing:
+        click.echo(f"offline: the store lacks {s.hours_missing} needed hours; run this "
+                   "prefetch without --offline (same --store) on a connected machine")
     for path, reason in result.skipped[:20]:
         click.echo(f"  skipped {path}: {reason}")
     if len(result.skipped) > 20:

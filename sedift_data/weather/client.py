@@ -89,6 +89,9 @@ class PrefetchStats:
         hours_stored: Hour rows written to the store.
         imported_rows: Rows imported from a DWD/CSV file.
         failures: Spans the provider refused.
+        hours_missing: Needed hours (72 + margins, per cell) the store lacked or held only as
+            stale non-final values before this prefetch (offline: what a connected prefetch
+            would fetch).
     """
 
     queries: int = 0
@@ -98,6 +101,7 @@ class PrefetchStats:
     hours_stored: int = 0
     imported_rows: int = 0
     failures: tuple[SpanFailure, ...] = field(default_factory=tuple)
+    hours_missing: int = 0
 
 
 def _sha256(path: Path) -> str:
@@ -483,7 +487,8 @@ class WeatherClient:
         stored, failures = self._run_plan(plan, progress)
         return PrefetchStats(queries=len(queries), cells=len(windows), spans=len(plan),
                              requests=self.requests_made - requests_before, hours_stored=stored,
-                             failures=tuple(failures))
+                             failures=tuple(failures),
+                             hours_missing=sum(len(h) for h in needs.values()))
 
     def history(self, time_utc: datetime, lat: float, lon: float) -> WeatherHistory:
         """The 72 hourly temperatures before a capture (convention:

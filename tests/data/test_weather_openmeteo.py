@@ -215,7 +215,8 @@ def test_offline_missing_data_fails_clearly_without_a_request(server: RunningSer
                                                               tmp_path: Path) -> None:
     c = make_client(server, tmp_path, offline=True)
     t = datetime(2024, 5, 10, 8, tzinfo=UTC)
-    assert c.prefetch([WeatherQuery(t, *HANNOVER)]).requests == 0
+    stats = c.prefetch([WeatherQuery(t, *HANNOVER)])
+    assert stats.requests == 0 and stats.hours_missing == 78  # 72 + 2 * 3 margin
     with pytest.raises(WeatherUnavailableError,
                        match=r"offline.*72 of the 72 hours.*52.4000,9.7500.*"
                              r"2024-05-07T08:00Z..2024-05-10T07:00Z.*weather prefetch"):
