@@ -29,7 +29,12 @@ def _describe(path: pathlib.Path) -> _Summary:
 @click.command()
 @click.argument("path", type=click.Path(path_type=pathlib.Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON instead of text.")
-def inspect(path: pathlib.Path, as_json: bool) -> None:
+@click.option(
+    "--preview",
+    type=click.Path(path_type=pathlib.Path, dir_okay=False),
+    help="Shard or dataset only: also write a PNG contact sheet of 8 RGB/thermal pairs here.",
+)
+def inspect(path: pathlib.Path, as_json: bool, preview: pathlib.Path | None) -> None:
     """Summarise PATH: a FLIR radiometric JPEG/FFF file, one pair of the paired layout
     (its thermal or rgb file), an HDF5 shard (.h5) or a dataset folder.
 
@@ -43,3 +48,10 @@ def inspect(path: pathlib.Path, as_json: bool) -> None:
         click.echo(json.dumps(summary.to_dict(), indent=2, allow_nan=False, default=str))
     else:
         click.echo(summary.to_text())
+    if preview is not None:
+        if not (path.is_dir() or path.suffix.lower() in (".h5", ".hdf5")):
+            raise click.UsageError("--preview needs a shard (.h5) or a dataset folder")
+        from sedift_data.shards.dataset import open_dataset
+        from sedift_data.shards.describe import contact_sheet
+
+        click.echo(f"preview   {contact_sheet(open_dataset(path), preview, n=8)}")

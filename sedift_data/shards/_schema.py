@@ -84,14 +84,17 @@ SPLITS = ("train", "val", "test")
 CATEGORIES = ("urban", "nature", "object")
 
 # Filters per dataset (h5py keyword arguments). Only filters built into libhdf5 itself (deflate
-# = "gzip", shuffle), so plain h5py, pandas/PyTables and any HDF5 tool read the shards with no
-# plugin. Chosen with benchmarks/bench_shards.py (docs/shards.md quotes the figures): lzf is
-# about twice as fast but NOT deterministic (h5py's liblzf leaves its hash table uninitialised,
-# so the same samples give different bytes, and a resumed build could not reproduce the
-# checksums of an uninterrupted one); deflate is byte-reproducible and ~25 % smaller.
+# = "gzip", shuffle), so plain h5py, pandas/PyTables and any HDF5 tool (h5dump, HDFView, MATLAB)
+# read the shards with no plugin. Chosen with benchmarks/bench_shards.py (docs/shards.md quotes
+# the figures): gzip level 1 with byte-shuffle on the 16-bit raw counts and the float32
+# temperatures is the smallest option measured (~1.8 MB/sample at 480x640, 60 % of raw size)
+# and byte-reproducible by construction (zlib is deterministic), which a resumable build needs
+# to reproduce the checksums of an uninterrupted one. lzf writes about twice as fast but is
+# ~35 % larger, readable by h5py only, and h5py's liblzf leaves its hash table uninitialised
+# (INIT_HTAB 0), so identical bytes are not guaranteed. Higher gzip levels cost time for ~1 %.
 COMPRESSION: dict[str, dict[str, Any]] = {
     "rgb": {"compression": "gzip", "compression_opts": 1},
-    "thermal": {"compression": "gzip", "compression_opts": 1},
+    "thermal": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
     "raw": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
     "valid": {"compression": "gzip", "compression_opts": 1},
     "weather": {},

@@ -321,13 +321,15 @@ class ShardWriter:
 def _write_meta(path: pathlib.Path, frame: Any) -> None:
     """Append the meta table (PyTables format, so ``pandas.read_hdf(path, "meta")`` works).
 
-    ``track_times=False`` keeps modification times out of the table's headers: the same samples
-    give the same bytes, so a resumed build reproduces the checksums of an uninterrupted one.
+    ``track_times=False`` keeps modification times out of the table's headers and
+    ``index=False`` skips PyTables' query index (a dozen more objects, each with a timestamp,
+    and ~150 KB per shard): the same samples then give the same bytes, so a resumed build
+    reproduces the checksums of an uninterrupted one.
     """
     import pandas as pd
 
     with pd.HDFStore(path, mode="a") as store:
-        store.put(_schema.META_KEY, frame, format="table", track_times=False)
+        store.put(_schema.META_KEY, frame, format="table", index=False, track_times=False)
 
 
 def _fsync(path: pathlib.Path) -> None:

@@ -28,3 +28,22 @@ def test_verify_missing_folder_is_a_clean_error(tmp_path: pathlib.Path) -> None:
     assert result.exit_code != 0
     assert "no such dataset folder" in result.output
     assert "Traceback" not in result.output
+
+
+def test_inspect_dataset_and_preview(tmp_path: pathlib.Path) -> None:
+    data = write_tiny_dataset(tmp_path / "data", n_per_split=(3, 1, 1), size_hw=(8, 8))
+    out = tmp_path / "sheet.png"
+    result = CliRunner().invoke(cli, ["inspect", str(data), "--preview", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "5 samples of 8x8" in result.output and "manifest present" in result.output
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    result = CliRunner().invoke(cli, ["inspect", str(data / "train" / "urban-00000.h5"), "--json"])
+    assert result.exit_code == 0, result.output
+    assert '"samples": 1' in result.output and '"kind": "shard"' in result.output
+
+
+def test_inspect_preview_refuses_a_capture(tmp_path: pathlib.Path) -> None:
+    photo = tmp_path / "x.jpg"
+    photo.write_bytes(b"not really a jpeg")
+    result = CliRunner().invoke(cli, ["inspect", str(photo), "--preview", str(tmp_path / "p.png")])
+    assert result.exit_code != 0 and "Traceback" not in result.output

@@ -1,0 +1,190 @@
+"""Shard compression benchmark: write speed, random-read speed, size, byte-reproducibility.
+
+Run by hand (never from the test suite)::
+
+    .venv/bin/python benchmarks/bench_shards.py            # 32 samples of 480x640 per option
+    .venv/bin/python benchmarks/bench_shards.py --n 64 --keep /tmp/bench
+
+For each filter option it writes one shard of N realistic 480x640 samples through the real
+``ShardWriter`` (meta table and fsync included), reads N samples in random order through the
+real reader (a fresh ``open_shards``, after one warm-up pass), and writes the same shard again
+in two fresh processes to see whether the bytes repeat (a resumed build, whose shards come
+from other worker processes, reproduces the checksums of an uninterrupted one only when they
+do). Prints a Markdown table.
+
+The samples imitate build-dataset output: RGB with smooth texture, edges and sensor noise;
+thermal resampled from a 120x160 sensor image (bilinear, so the floats are interpolated, as after
+registration) plus 0.05 K noise; raw counts derived from it; a valid mask with a border band.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import hashlib
+import pathlib
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+
+OPTIONS: dict[str, dict[str, dict[str, Any]]] = {
+    "none": {k: {} for k in ("rgb", "thermal", "raw", "valid")},
+    "lzf": {k: {"compression": "lzf"} for k in ("rgb", "thermal", "raw", "valid")},
+    "lzf + shuffle(raw)": {
+        "rgb": {"compression": "lzf"},
+        "thermal": {"compression": "lzf"},
+        "raw": {"compression": "lzf", "shuffle": True},
+        "valid": {"compression": "lzf"},
+    },
+    "gzip 1": {k: {"compression": "gzip", "compression_opts": 1}
+               for k in ("rgb", "thermal", "raw", "valid")},
+    "gzip 1 + shuffle(raw)": {
+        "rgb": {"compression": "gzip", "compression_opts": 1},
+        "thermal": {"compression": "gzip", "compression_opts": 1},
+        "raw": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+        "valid": {"compression": "gzip", "compression_opts": 1},
+    },
+    "gzip 1 + shuffle(raw, thermal)": {
+        "rgb": {"compression": "gzip", "compression_opts": 1},
+        "thermal": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+        "raw": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+        "valid": {"compression": "gzip", "compression_opts": 1},
+    },
+    "gzip 4 + shuffle(raw)": {
+        "rgb": {"compression": "gzip", "compression_opts": 4},
+        "thermal": {"compression": "gzip", "compression_opts": 4},
+        "raw": {"compression": "gzip", "compression_opts": 4, "shuffle": True},
+        "valid": {"compression": "gzip", "compression_opts": 4},
+    },
+}
+
+
+def realistic_sample(rng: np.random.Generator, index: int, h: int = 480, w: int = 640) -> dict:
+    """One sample shaped like build-dataset output (see the module docstring)."""
+    import cv2
+
+    from sedift_data.testing import make_sample
+
+    low = rng.random((h // 16, w // 16)).astype(np.float32)
+    texture = cv2.resize(low, (w, h), interpolation=cv2.INTER_CUBIC)
+    mid = cv2.resize(rng.random((h // 4, w // 4)).astype(np.float32), (w, h),
+                     interpolation=cv2.INTER_LINEAR)
+    gray = np.clip(0.6 * texture + 0.25 * mid, 0, 1)
+    edges = (np.add.outer(np.arange(h) // 60, np.arange(w) // 80) % 2) * 0.15
+    tint = rng.uniform(0.6, 1.0, 3)
+    rgb = 255 * np.clip((gray + edges)[..., None] * tint, 0, 1) + rng.normal(0, 3, (h, w, 3))
+    rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+
+    sensor = 15 + 12 * cv2.resize(gray, (160, 120), interpolation=cv2.INTER_AREA)
+    sensor = sensor + rng.normal(0, 0.05, sensor.shape)
+    thermal = cv2.resize(sensor.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    valid = np.ones((h, w), bool)
+    valid[:, :24] = False
+    valid[-12:, :] = False
+    thermal = np.where(valid, thermal, np.nan).astype(np.float32)
+    raw = np.where(valid, np.round(8000 + 120 * np.nan_to_num(thermal)), 0).astype(np.uint16)
+
+    tiny = make_sample(0, index=index, size_hw=(8, 8))
+    meta = dict(tiny["meta"], image_id=f"bench-{index:05d}",
+                sha256=hashlib.sha256(f"bench-{index}".encode()).hexdigest(),
+                time_utc=dt.datetime(2024, 6, 1, tzinfo=dt.UTC) + dt.timedelta(minutes=index),
+                thermal_min_c=float(np.nanmin(thermal)), thermal_max_c=float(np.nanmax(thermal)))
+    return {
+        "rgb": rgb, "thermal": thermal, "raw": raw, "valid": valid,
+        "weather": tiny["weather"], "weather_interpolated": tiny["weather_interpolated"],
+        "meta": meta,
+    }
+
+
+def _write(path: pathlib.Path, samples: list[dict], compression: dict) -> float:
+    from sedift_data.shards.writer import ShardWriter
+    from sedift_data.testing import tiny_rig_dict
+
+    start = time.perf_counter()
+    with ShardWriter(path, rig_json=tiny_rig_dict((480, 640)), split="train", category="urban",
+                     height=480, width=640, compression=compression) as writer:
+        for sample in samples:
+            writer.add(**sample)
+    return time.perf_counter() - start
+
+
+def _read(path: pathlib.Path, n: int, rng: np.random.Generator) -> float:
+    from sedift_data.shards.reader import open_shards
+
+    order = rng.permutation(n)
+    start = time.perf_counter()
+    ds = open_shards([path])
+    total = 0
+    for i in order:
+        total += ds[int(i)].raw.size
+    ds.close()
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--n", type=int, default=32, help="samples per shard (default 32)")
+    parser.add_argument("--keep", type=pathlib.Path, help="write the shards here (kept)")
+    parser.add_argument("--only", nargs="*", help="option names to run (default all)")
+    parser.add_argument("--rewrite", nargs=2, metavar=("OPTION", "PATH"),
+                        help=argparse.SUPPRESS)  # internal: the fresh-process write
+    args = parser.parse_args()
+
+    from sedift_data.shards import _schema
+
+    rng = np.random.default_rng(0)
+    samples = [realistic_sample(rng, i) for i in range(args.n)]
+    if args.rewrite:
+        name, path = args.rewrite
+        if name == "schema":
+            filters = {k: dict(v) for k, v in _schema.COMPRESSION.items()}
+        else:
+            filters = {**OPTIONS[name], "weather": {}, "weather_interpolated": {}}
+        # give this process another history first, as a build worker has: here, a small
+        # indexed PyTables table and another shard (they leave other data on the C stack,
+        # where liblzf keeps its uninitialised hash table)
+        with tempfile.TemporaryDirectory() as scratch:
+            import pandas as pd
+
+            from sedift_data.testing import write_tiny_shard
+
+            frame = pd.DataFrame({"x": np.arange(50.0), "s": ["a"] * 50})
+            frame.to_hdf(pathlib.Path(scratch) / "t.h5", key="t", format="table")
+            write_tiny_shard(pathlib.Path(scratch) / "urban-00000.h5", n=3, size_hw=(96, 128),
+                             seed=len(path))
+        _write(pathlib.Path(path), samples, filters)
+        return
+    print(f"{args.n} samples of 480x640 per shard; one image per chunk; single process\n")
+    print("| compression | MB/sample | write samples/s | random read samples/s "
+          "| same bytes twice |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.keep or pathlib.Path(tmp)
+        for name, filters in OPTIONS.items():
+            if args.only and name not in args.only:
+                continue
+            filters = {**filters, "weather": {}, "weather_interpolated": {}}
+            slug = name.replace(" ", "").replace("+", "_").replace("(", "_").replace(")", "")
+            slug = slug.replace(",", "_")
+            first = root / slug / "a" / "urban-00000.h5"
+            second = root / slug / "b" / "urban-00000.h5"
+            t_write = _write(first, samples, filters)
+            _read(first, args.n, np.random.default_rng(1))  # warm the page cache
+            t_read = _read(first, args.n, np.random.default_rng(2))
+            same = True
+            for k in range(2):
+                subprocess.run([sys.executable, __file__, "--n", str(args.n), "--rewrite",
+                                name, str(second)], check=True)
+                same &= first.read_bytes() == second.read_bytes()
+            mb = first.stat().st_size / 1e6 / args.n
+            chosen = " (schema)" if filters == {**_schema.COMPRESSION} else ""
+            print(f"| {name}{chosen} | {mb:.2f} | {args.n / t_write:.0f} | "
+                  f"{args.n / t_read:.0f} | {'yes' if same else 'NO'} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
