@@ -149,3 +149,8 @@ def test_missing_source_is_a_usage_error(tmp_path: Path) -> None:
     code, out = run("history", "--provider", "dwd", "--lat", "1", "--lon", "1",
                     "--time", "2024-01-01T00:00:00Z", "--store", str(tmp_path / "s.sqlite"))
     assert code == 2 and "--source" in out
+
+
+def test_status_without_a_store(tmp_path: Path) -> None:
+    code, out = run("status", "--store", str(tmp_path / "none.sqlite"))
+    assert code == 0 and "no store yet" in out

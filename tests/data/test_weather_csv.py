@@ -187,3 +187,14 @@ def test_agrees_with_the_synthetic_session_weather(tmp_path: Path) -> None:
         hist = c.history(t, 52.37, 9.73)
         np.testing.assert_allclose(hist.temp_c, series.history(t), atol=0.006)  # CSV: 0.01 °C
         assert not hist.interpolated.any()
+
+
+def test_a_corrupt_store_is_a_clear_error(tmp_path: Path) -> None:
+    from sedift_data.errors import WeatherUnavailableError
+
+    bad = tmp_path / "store.sqlite"
+    bad.write_bytes(b"this is not an SQLite database" * 100)
+    c = client(tmp_path, write_csv(tmp_path / "w.csv"))
+    with pytest.raises(WeatherUnavailableError, match="cannot open the weather store") as info:
+        c.history(T0 + timedelta(days=5), 52.0, 9.0)
+    assert str(bad) in str(info.value)
