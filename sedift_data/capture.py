@@ -92,6 +92,28 @@ class PipInfo:
     y1: int = 0
     y2: int = 0
 
+    def overlay_box(
+        self, *, visible_wh: tuple[int, int], raw_wh: tuple[int, int]
+    ) -> tuple[float, float, float, float]:
+        """Where the full IR frame lies on the visible image (flir-format.md section 4).
+
+        The community rule (tomas123's flir.php, flyr): scale ``s = W_vis / (real2ir * w_raw)``
+        visible px per IR px, IR frame centred at ``(W_vis / 2 + offset_x, H_vis / 2 +
+        offset_y)``. The crop box ``x1..y2`` is not applied.
+
+        Args:
+            visible_wh: (width, height) of the visible (embedded) image.
+            raw_wh: (width, height) of the raw thermal image.
+
+        Returns:
+            ``(x0, y0, x1, y1)``: the frame's edges in visible-image pixels (float).
+        """
+        w_vis, h_vis = visible_wh
+        w_raw, h_raw = raw_wh
+        s = w_vis / (self.real2ir * w_raw)
+        cx, cy = w_vis / 2 + self.offset_x, h_vis / 2 + self.offset_y
+        return (cx - s * w_raw / 2, cy - s * h_raw / 2, cx + s * w_raw / 2, cy + s * h_raw / 2)
+
 
 @dataclass(frozen=True, kw_only=True)
 class Capture:

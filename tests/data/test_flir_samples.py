@@ -132,3 +132,38 @@ def test_structure_matches_independent_parse(shared_samples: pathlib.Path, refer
         assert im.info["fff_byte_order"] == ref["fff_header_byte_order"]
         assert im.info["fff_version"] == ref["fff_version"]
         assert im.info["records"] == [r["type"] for r in ref["records"]]
+
+
+@pytest.mark.parametrize("name", ["flir_one_example.jpg", "flir_ax8.jpg"])
+def test_pip_overlay_matches_reference(
+    shared_samples: pathlib.Path, reference: dict, name: str
+) -> None:
+    ref = reference[name]["pip_overlay_in_embedded"]
+    cap = read_capture(shared_samples / "flir" / name)
+    assert cap.pip is not None and cap.visible_size_wh is not None
+    box = cap.pip.overlay_box(visible_wh=cap.visible_size_wh, raw_wh=cap.raw_size_wh)
+    assert box == pytest.approx((ref["x0"], ref["y0"], ref["x1"], ref["y1"]), abs=1e-6)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_exif_reader_on_real_blocks(
+    shared_samples: pathlib.Path, reference: dict, name: str
+) -> None:
+    """The EXIF fallback reader on the samples' real EXIF blocks (maker notes and all)."""
+    from sedift_data.flir._container import scan_jpeg
+    from sedift_data.flir._exif import parse_exif
+
+    ref = reference[name]
+    exif_block = scan_jpeg((shared_samples / "flir" / name).read_bytes()).exif
+    assert exif_block is not None
+    info = parse_exif(exif_block)
+    assert info.make == ref["exiftool"]["IFD0:Make"]
+    assert info.model == ref["exiftool"]["IFD0:Model"]
+    want_time = datetime.strptime(ref["datetime_original"]["exif"], "%Y:%m:%d %H:%M:%S")
+    assert info.time_local == want_time and info.time_utc is None
+    gps = ref["gps_signed_decimal"]["exif"]
+    if gps is None:
+        assert info.position is None
+    else:
+        assert info.position is not None
+        assert abs(info.position.lat - gps[0]) < 1e-9 and abs(info.position.lon - gps[1]) < 1e-9
