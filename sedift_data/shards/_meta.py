@@ -80,6 +80,8 @@ def frame_from_rows(rows: list[dict[str, Any]]) -> Any:
     df = pd.DataFrame(rows)
     extra = [c for c in df.columns if c not in META_COLUMNS]
     df = df[[*META_COLUMNS, *extra]]
+    for name in extra:
+        df[name] = _coerce_extra(df[name])
     for name, kind in META_COLUMNS.items():
         if kind == "str":
             df[name] = df[name].astype(str)
@@ -88,3 +90,25 @@ def frame_from_rows(rows: list[dict[str, Any]]) -> Any:
         else:
             df[name] = pd.to_datetime(df[name], utc=True)
     return df
+
+
+def _coerce_extra(column: Any) -> Any:
+    """Make an extra column storable in a PyTables table: text with gaps becomes text ("" for
+    a gap), numbers with gaps become float64 (NaN for a gap); other columns are left as they
+    are (pandas refuses truly mixed ones, and the writer reports that)."""
+    import numbers
+
+    import pandas as pd
+
+    if isinstance(column.dtype, pd.StringDtype):  # pandas >= 3 infers it for text
+        return column.fillna("")
+    if column.dtype != object:
+        return column
+    values = [v for v in column if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    if values and all(isinstance(v, str) for v in values):
+        return column.map(lambda v: v if isinstance(v, str) else "").astype(str)
+    if values and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values):
+        return pd.to_numeric(column, errors="coerce").astype("float64")
+    if not values:
+        return column.map(lambda v: "").astype(str)
+    return column

@@ -146,13 +146,15 @@ class ShardWriter:
                     chunks = (1, *shape)
                 else:
                     chunks = (_schema.VECTOR_CHUNK_ROWS, *shape)
+                # no creation times in the headers: same samples, same bytes
+                options = {"track_times": False, **self.compression[name]}
                 self._file.create_dataset(
                     name,
                     shape=(0, *shape),
                     maxshape=(None, *shape),
                     dtype=dtype,
                     chunks=chunks,
-                    **self.compression[name],
+                    **options,
                 )
         except BaseException:
             self.abort()

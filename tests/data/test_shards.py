@@ -224,3 +224,35 @@ def test_bad_writer_arguments(tmp_path: pathlib.Path, kw: dict, match: str) -> N
 def test_name_must_end_in_h5(tmp_path: pathlib.Path) -> None:
     with pytest.raises(ShardSchemaError, match=r"\.h5"):
         _writer(tmp_path / "urban-00000.hdf")
+
+
+def test_extra_columns_with_gaps(tmp_path: pathlib.Path) -> None:
+    path = tmp_path / "urban-00000.h5"
+    with _writer(path) as w:
+        for i, (cell, alt) in enumerate([("c1", None), (None, 12.5), ("c3", 3)]):
+            s = make_sample(0, index=i, size_hw=HW)
+            s["meta"].update(weather_cell=cell, alt_m=alt, note=None)
+            w.add(**s)
+    meta = pd.read_hdf(path, "meta")
+    assert list(meta["weather_cell"]) == ["c1", "", "c3"]
+    assert meta["alt_m"].iloc[1:].tolist() == [12.5, 3.0] and np.isnan(meta["alt_m"].iloc[0])
+    assert list(meta["note"]) == ["", "", ""]
+
+
+def test_unstorable_extra_column_is_a_schema_error(tmp_path: pathlib.Path) -> None:
+    path = tmp_path / "urban-00000.h5"
+    with pytest.raises(ShardSchemaError, match="meta table"), _writer(path) as w:
+        for i, value in enumerate(["text", 3]):
+            s = make_sample(0, index=i, size_hw=HW)
+            s["meta"]["mixed"] = value
+            w.add(**s)
+    assert not path.exists() and not (tmp_path / "urban-00000.h5.tmp").exists()
+
+
+def test_caller_filters_may_repeat_track_times(tmp_path: pathlib.Path) -> None:
+    filters = {k: {**v, "track_times": False} for k, v in _schema.COMPRESSION.items()}
+    path = tmp_path / "urban-00000.h5"
+    with _writer(path, compression=filters) as w:
+        w.add(**make_sample(0, size_hw=HW))
+    with h5py.File(path, "r") as f:
+        assert f["thermal"].compression == "gzip" and f["raw"].shuffle
