@@ -44,7 +44,7 @@ BASE_COLUMNS = ("name", "time_utc", "lat", "lon", "alt_m", "camera_model", "came
 PARAM_COLUMNS = tuple(RadiometricParams.__dataclass_fields__)
 PLANCK_REQUIRED = ("planck_r1", "planck_r2", "planck_b")
 
-_csv_cache: dict[Path, tuple[float, int, dict[str, dict[str, str]]]] = {}
+_csv_cache: dict[Path, tuple[int, int, dict[str, dict[str, str]]]] = {}
 
 
 def is_paired_folder(folder: Path) -> bool:
@@ -70,7 +70,7 @@ def read_rows(folder: Path) -> dict[str, dict[str, str]]:
     path = folder / PAIRS_CSV
     st = path.stat()
     cached = _csv_cache.get(path)
-    if cached is not None and cached[:2] == (st.st_mtime, st.st_size):
+    if cached is not None and cached[:2] == (st.st_mtime_ns, st.st_size):
         return cached[2]
     try:
         with path.open(newline="", encoding="utf-8-sig") as fh:
@@ -99,7 +99,7 @@ def read_rows(folder: Path) -> dict[str, dict[str, str]]:
                 rows[name] = clean
     except (UnicodeDecodeError, csv.Error) as err:
         raise CaptureFormatError(f"cannot parse the CSV: {err}", path=path) from None
-    _csv_cache[path] = (st.st_mtime, st.st_size, rows)
+    _csv_cache[path] = (st.st_mtime_ns, st.st_size, rows)
     return rows
 
 

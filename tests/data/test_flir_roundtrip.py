@@ -66,7 +66,7 @@ def test_jpeg_round_trip_all_fields(tmp_path: pathlib.Path) -> None:
     raw, vis = _scene()
     cam = CameraMeta(model="FLIR ONE Pro", serial="SN-123", lens="lens-x", fov_deg=50.0)
     pip = PipInfo(real2ir=1.7, offset_x=-7, offset_y=12, x1=0, x2=47, y1=0, y2=63)
-    pos = Position(-33.8688, -151.2093 + 300.0 - 300.0, 58.5)  # south and west
+    pos = Position(-33.8688, -151.2093, 58.5)  # south and west: stored unsigned + S/W refs
     path = write_flir_jpeg(
         tmp_path / "a.jpg", raw=raw, params=PARAMS, visible=vis, time_utc=TIME,
         tz_offset_min=-420, position=pos, camera=cam, pip=pip,
@@ -215,3 +215,19 @@ def test_writer_rejects_bad_arguments(tmp_path: pathlib.Path) -> None:
     with pytest.raises(ValueError, match="RGB"):
         write_flir_jpeg(tmp_path / "b.jpg", raw=raw, params=PARAMS, visible=raw)
     assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_gps_record_stores_unsigned_degrees_and_refs() -> None:
+    from sedift_data.flir._records import build_gps, parse_gps
+
+    rec = build_gps(Position(34.052235, -118.243683, 89.0))
+    assert struct.unpack_from("<I", rec, 0)[0] == 1
+    assert rec[8:9] == b"N" and rec[10:11] == b"W"
+    assert struct.unpack_from("<dd", rec, 0x10) == (34.052235, 118.243683)  # unsigned, as FLIR
+    assert parse_gps(rec) == Position(34.052235, -118.243683, 89.0)
+    south = bytearray(rec)
+    south[8:9] = b"S"
+    assert parse_gps(bytes(south)) == Position(-34.052235, -118.243683, 89.0)
+    invalid = bytearray(rec)
+    invalid[0:4] = b"\x00\x00\x00\x00"
+    assert parse_gps(bytes(invalid)) is None
