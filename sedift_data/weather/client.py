@@ -17,10 +17,9 @@ only call ``history``.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from datetime import date, datetime
 from pathlib import Path
@@ -29,12 +28,11 @@ from typing import Any
 import numpy as np
 
 from sedift_data.errors import (
-    InputNotFoundError,
-    WeatherFileError,
     WeatherRateLimitError,
     WeatherUnavailableError,
 )
 from sedift_data.weather._cells import ANY_CELL, cell_key, haversine_km, snap
+from sedift_data.weather._plan import day_spans, hour_runs, merge_ranges
 from sedift_data.weather.config import WeatherConfig
 from sedift_data.weather.history import (
     HOURS,
@@ -102,53 +100,6 @@ class PrefetchStats:
     imported_rows: int = 0
     failures: tuple[SpanFailure, ...] = field(default_factory=tuple)
     hours_missing: int = 0
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _iso(hour: int) -> str:
-    return hour_to_datetime(hour).strftime("%Y-%m-%dT%H:%MZ")
-
-
-def _runs(hours: Sequence[int]) -> str:
-    """``[1,2,3,7]`` -> ``"h1..h3, h7"`` (as ISO times); sorted input."""
-    out: list[str] = []
-    start = prev = hours[0]
-    for h in [*hours[1:], None]:
-        if h is not None and h == prev + 1:
-            prev = h
-            continue
-        out.append(_iso(start) if start == prev else f"{_iso(start)}..{_iso(prev)}")
-        if h is not None:
-            start = prev = h
-    return ", ".join(out)
-
-
-def _spans(
-    days: Iterable[int], *, merge_gap_days: int, max_span_days: int
-) -> list[tuple[int, int]]:
-    """Sorted day numbers -> inclusive ``(first, last)`` spans, merging gaps below
-    ``merge_gap_days`` and splitting at ``max_span_days``."""
-    ordered = sorted(set(days))
-    spans: list[list[int]] = []
-    for d in ordered:
-        if spans and d - spans[-1][1] <= merge_gap_days:
-            spans[-1][1] = d
-        else:
-            spans.append([d, d])
-    out = []
-    for a, b in spans:
-        while b - a + 1 > max_span_days:
-            out.append((a, a + max_span_days - 1))
-            a += max_span_days
-        out.append((a, b))
-    return out
 
 
 class WeatherClient:
@@ -285,66 +236,14 @@ class WeatherClient:
             InputNotFoundError: The path does not exist.
             WeatherFileError: The file is malformed.
         """
-        p = Path(path)
-        if not p.exists():
-            raise InputNotFoundError("weather file not found", path=p)
-        files = sorted(x for x in p.iterdir() if x.is_file()) if p.is_dir() else [p]
-        total = 0
-        if self.config.provider == "csv" or p.suffix.lower() == ".csv":
-            from sedift_data.weather._csv import read_weather_csv
+        from sedift_data.weather._files import import_weather_file
 
-            for f in files:
-                if f.suffix.lower() != ".csv":
-                    continue
-                sha = _sha256(f)
-                if self.store.has_import(sha):
-                    continue
-                n = 0
-                for s in read_weather_csv(f, grid_deg=self.config.grid_deg):
-                    self.store.put_cell(self.provider, self.model,
-                                        CellInfo(s.cell, s.lat, s.lon))
-                    n += self.store.put_series(self.provider, self.model, s.cell, s.hours,
-                                               s.temp_c, [True] * len(s.hours))
-                self.store.log_import(sha, str(f), self.provider, self.model, n)
-                total += n
-        else:
-            total = self._import_dwd(p, files)
+        n = import_weather_file(self.store, self.provider, self.model, Path(path),
+                                grid_deg=self.config.grid_deg,
+                                station_list=self.config.station_list)
         self._cache.clear()
         self._known_cells = None
-        return total
-
-    def _import_dwd(self, p: Path, files: list[Path]) -> int:
-        from sedift_data.weather import _dwd
-
-        station_list = self.config.station_list
-        stations: dict[str, _dwd.Station] = {}
-        candidates = [Path(station_list)] if station_list else []
-        near = files if p.is_dir() else sorted(x for x in p.parent.iterdir() if x.is_file())
-        candidates += [f for f in near if _dwd.is_station_list(f)]
-        for f in candidates:
-            stations.update({s.station_id: s for s in _dwd.read_station_list(f)})
-        total = 0
-        for f in files:
-            if _dwd.is_station_list(f) or not _dwd.is_product(f):
-                continue
-            sha = _sha256(f)
-            if self.store.has_import(sha):
-                continue
-            product = _dwd.read_product(f)
-            st = stations.get(product.station_id) or product.station
-            cell = f"station:{product.station_id}"
-            self.store.put_cell(self.provider, self.model, CellInfo(
-                cell, None if st is None else st.lat, None if st is None else st.lon,
-                elevation_m=None if st is None else st.elevation_m,
-                name=None if st is None else st.name))
-            n = self.store.put_series(self.provider, self.model, cell, product.hours,
-                                      product.temp_c, [True] * len(product.hours))
-            self.store.log_import(sha, str(f), self.provider, self.model, n)
-            total += n
-        if not any(_dwd.is_product(f) for f in files):
-            raise WeatherFileError("not a DWD hourly TU file: expected stundenwerte_TU_*.zip "
-                                   "or produkt_tu_stunde_*.txt (or a folder of them)", path=p)
-        return total
+        return n
 
     # -- fetching (Open-Meteo) ----------------------------------------------------------------
     def _needed_hours(self, cell: str, first: int, last: int, now_h: int) -> list[int]:
@@ -357,11 +256,11 @@ class WeatherClient:
         return [int(h) for h in hours[need]]
 
     def _plan(self, needs: dict[str, set[int]]) -> list[tuple[str, int, int]]:
-        plan = []
+        plan: list[tuple[str, int, int]] = []
         for cell in sorted(needs):
             days = {h // 24 for h in needs[cell]} - {d for c, d in self._attempted if c == cell}
-            for a, b in _spans(days, merge_gap_days=2, max_span_days=self.config.max_span_days):
-                plan.append((cell, a, b))
+            spans = day_spans(days, merge_gap_days=2, max_span_days=self.config.max_span_days)
+            plan += [(cell, a, b) for a, b in spans]
         return plan
 
     def _http(self) -> Any:
@@ -479,7 +378,7 @@ class WeatherClient:
         needs: dict[str, set[int]] = {}
         for cell, ranges in windows.items():
             hours: set[int] = set()
-            for a, b in _merge(ranges):
+            for a, b in merge_ranges(ranges):
                 hours.update(self._needed_hours(cell, a, b, now_h))
             if hours:
                 needs[cell] = hours
@@ -544,8 +443,8 @@ class WeatherClient:
             raise WeatherUnavailableError(
                 f"offline, and the weather store lacks {len(missing)} of the 72 hours before "
                 f"{q.time_utc:%Y-%m-%dT%H:%M:%SZ} for {self.provider} cell {cell}: "
-                f"{_runs(missing)}; run 'sedift-data weather prefetch' on a connected machine "
-                "(same --store) first", path=self.config.store_path)
+                f"{hour_runs(missing)}; run 'sedift-data weather prefetch' on a connected "
+                "machine (same --store) first", path=self.config.store_path)
         return temp, state
 
     def _fetch_window(self, q: WeatherQuery, cell: str, first: int) -> tuple[Any, Any]:
@@ -572,17 +471,9 @@ class WeatherClient:
         Returns:
             Rows written.
         """
-        from sedift_data.weather._csv import write_weather_csv
+        from sedift_data.weather._files import export_weather_csv
 
-        where = {c.cell: c for c in self.store.cells(self.provider, self.model)}
-
-        def rows() -> Iterable[tuple[int, float, float | None, float | None]]:
-            for key, hour, value, _final in self.store.iter_rows(self.provider, self.model, cell):
-                info = where.get(key)
-                yield (hour, float("nan") if value is None else value,
-                       None if info is None else info.lat, None if info is None else info.lon)
-
-        return write_weather_csv(path, rows())
+        return export_weather_csv(self.store, self.provider, self.model, Path(path), cell=cell)
 
     def with_options(self, **changes: Any) -> WeatherClient:
         """A new client with some config fields changed (e.g. ``offline=True``)."""
@@ -591,13 +482,3 @@ class WeatherClient:
 
 
 _EPOCH_ORDINAL = date(1970, 1, 1).toordinal()
-
-
-def _merge(ranges: list[tuple[int, int]]) -> list[tuple[int, int]]:
-    out: list[list[int]] = []
-    for a, b in sorted(ranges):
-        if out and a <= out[-1][1] + 1:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return [(a, b) for a, b in out]

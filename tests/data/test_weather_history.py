@@ -100,3 +100,13 @@ def test_capture_time_sources(monkeypatch: pytest.MonkeyPatch) -> None:
     assert t == datetime(2024, 10, 27, 0, 30, tzinfo=UTC)
     with pytest.raises(ValueError, match="neither"):
         resolve_capture_time(None, None, None)
+
+
+def test_day_spans_merge_close_days_and_split_long_ones() -> None:
+    from sedift_data.weather._plan import day_spans, merge_ranges
+
+    assert day_spans([5, 1, 2, 4, 10], merge_gap_days=2, max_span_days=92) == [(1, 5), (10, 10)]
+    assert day_spans(range(200), merge_gap_days=2, max_span_days=92) == [
+        (0, 91), (92, 183), (184, 199)]
+    assert day_spans([], merge_gap_days=2, max_span_days=92) == []
+    assert merge_ranges([(10, 20), (0, 5), (6, 8), (15, 30)]) == [(0, 8), (10, 30)]
