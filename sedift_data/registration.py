@@ -26,8 +26,8 @@ Steps (all maps depend only on the rig, the image sizes, ``out_hw`` and the plan
    ``n = (0, 0, 1)``), and projected with the thermal camera's distortion. Temperatures are
    sampled bilinearly (float32), raw counts by nearest neighbour.
 3. The valid mask: the thermal sample lies inside the thermal image (its bilinear support is
-   all real pixels) and the RGB sample lies inside the visible image. Thermal is NaN and raw 0
-   where invalid.
+   all real pixels), the RGB sample lies inside the visible image, and the sampled temperature
+   is finite. Thermal is NaN and raw 0 where invalid.
 
 The parallax bound (the largest registration error of a point at depth >= ``min_depth_m``
 anywhere in the output image, paper eq. ``remainingerror`` generalised to rotation, distortion
@@ -507,17 +507,19 @@ def apply_maps(
         cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    thermal[~maps.valid] = np.nan
+    # a thermal image may hold NaN (no answer from the radiometric model): not valid there
+    valid = maps.valid & np.isfinite(thermal)
+    thermal[~valid] = np.nan
     raw_u16 = np.ascontiguousarray(raw, dtype=np.uint16)
     raw_out = cv2.remap(
         raw_u16, maps.thermal_nn_map, None, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE
     )
-    raw_out[~maps.valid] = 0
+    raw_out[~valid] = 0
     return RegisteredPair(
         rgb=np.ascontiguousarray(rgb, dtype=np.uint8),
         thermal=thermal,
         raw=raw_out,
-        valid=maps.valid.copy(),
+        valid=valid,
         parallax_px=maps.parallax_px,
         min_depth_m=maps.min_depth_m,
         plane_depth_m=maps.plane_depth_m,

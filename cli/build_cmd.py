@@ -1,0 +1,186 @@
+"""``sedift-data build-dataset``: capture folders -> registered HDF5 shards (thin command)."""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING
+
+import click
+
+if TYPE_CHECKING:
+    from sedift_data.build.pipeline import BuildSummary
+
+_EXIT_HELP = (
+    "Exit status: 0 when every capture made it into the dataset, otherwise the number of "
+    "rejected captures (capped at 100; see rejects.csv); 1 or 2 with an error message when the "
+    "build could not run."
+)
+
+
+def _parse_position(
+    _ctx: click.Context, _param: click.Parameter, value: str | None
+) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        lat, lon = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected LAT,LON in degrees, got {value!r}") from None
+    return lat, lon
+
+
+def _parse_split(
+    _ctx: click.Context, _param: click.Parameter, value: str
+) -> tuple[float, float, float]:
+    from sedift_data.build.splits import parse_fractions
+
+    try:
+        return parse_fractions(value)
+    except ValueError as err:
+        raise click.BadParameter(str(err)) from None
+
+
+@click.command(epilog=_EXIT_HELP)
+@click.argument(
+    "capture_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False)
+)
+@click.option("--rig", required=True, help="Rig file (JSON) or rig name such as flir-one-pro.")
+@click.option(
+    "--out", "out", required=True, type=click.Path(file_okay=False),
+    help="Dataset folder to write; rerunning the same command resumes into it.",
+)
+@click.option(
+    "--labels", type=click.Path(exists=True, dir_okay=False),
+    help="CSV with columns source (or path/file/name) and category; overrides folder names.",
+)
+@click.option(
+    "--weather", default="open-meteo", show_default=True,
+    help="Weather provider: open-meteo, dwd:PATH (CDC hourly TU zip/txt) or csv:PATH "
+    "(time_utc,temp_c[,lat,lon]).",
+)
+@click.option(
+    "--split", "split", default="0.9,0.05,0.05", show_default=True, callback=_parse_split,
+    help="Train,val,test fractions (or percentages), assigned by a stable hash of the content.",
+)
+@click.option(
+    "--group-by", type=click.Choice(["none", "folder"]), default="none", show_default=True,
+    help="'folder' keeps every capture of one folder in one split (near-duplicate scenes).",
+)
+@click.option(
+    "--shard-size", type=click.IntRange(min=1), default=256, show_default=True,
+    help="Captures per shard file.",
+)
+@click.option(
+    "--workers", type=click.IntRange(min=1), default=None,
+    help="Worker processes building shards (default: all cores).",
+)
+@click.option("--offline", is_flag=True, help="Never use the network; weather from the store only.")
+@click.option(
+    "--plane-depth", type=click.FloatRange(min=0, min_open=True), default=None,
+    help="Register on a plane at this depth in metres instead of at infinity (close scenes).",
+)
+@click.option(
+    "--min-depth", type=click.FloatRange(min=0, min_open=True), default=2.5, show_default=True,
+    help="Minimum scene depth in metres for the parallax bound recorded per capture.",
+)
+@click.option(
+    "--default-position", callback=_parse_position, default=None, metavar="LAT,LON",
+    help="Position for captures without GPS (otherwise they are rejected).",
+)
+@click.option(
+    "--default-tz", default=None, metavar="ZONE",
+    help="IANA time zone for local capture times when the position gives none (e.g. Europe/Berlin).",
+)
+@click.option(
+    "--store", type=click.Path(dir_okay=False), default=None,
+    help="Weather store (SQLite); default: $SEDIFT_WEATHER_STORE or the user cache folder.",
+)
+@click.option(
+    "--allow-gaps", is_flag=True,
+    help="Keep captures whose weather history has long gaps (NaN there) instead of rejecting.",
+)
+@click.option("--no-progress", is_flag=True, help="Do not show progress bars.")
+def build_dataset(
+    capture_dirs: tuple[str, ...],
+    rig: str,
+    out: str,
+    labels: str | None,
+    weather: str,
+    split: tuple[float, float, float],
+    group_by: str,
+    shard_size: int,
+    workers: int | None,
+    offline: bool,
+    plane_depth: float | None,
+    min_depth: float,
+    default_position: tuple[float, float] | None,
+    default_tz: str | None,
+    store: str | None,
+    allow_gaps: bool,
+    no_progress: bool,
+) -> None:
+    """Register captures to 480x640 and write HDF5 shards, manifest.json and rejects.csv.
+
+    CAPTURE_DIR folders are searched recursively for FLIR files and paired layouts; each
+    capture's category comes from its folder (urban, nature, object; buildings, objects) or
+    from --labels. Killed builds resume: rerun the same command.
+    """
+    from sedift_data.build.pipeline import BuildConfig, build_dataset as run_build
+
+    try:
+        config = BuildConfig(
+            capture_dirs=capture_dirs,
+            rig=rig,
+            out=out,
+            labels=labels,
+            weather=weather,
+            split=split,
+            group_by=group_by,  # type: ignore[arg-type]
+            shard_size=shard_size,
+            workers=workers,
+            offline=offline,
+            plane_depth_m=plane_depth,
+            min_depth_m=min_depth,
+            default_position=default_position,
+            default_tz=default_tz,
+            store=store,
+            allow_gaps=allow_gaps,
+        )
+    except ValueError as err:
+        raise click.UsageError(str(err)) from None
+    summary = run_build(config, progress=not no_progress and sys.stderr.isatty())
+    _print_summary(summary)
+    sys.exit(summary.exit_status)
+
+
+def _print_summary(summary: BuildSummary) -> None:
+    from sedift_data.build.rejects import REASONS
+
+    categories = sorted({c for per in summary.counts.values() for c in per})
+    header = ["split", *categories, "total"]
+    rows = []
+    for split in ("train", "val", "test"):
+        per = summary.counts.get(split, {})
+        rows.append([split, *(str(per.get(c, 0)) for c in categories), str(sum(per.values()))])
+    totals = [
+        "all",
+        *(str(sum(summary.counts.get(s, {}).get(c, 0) for s in summary.counts)) for c in categories),
+        str(summary.total),
+    ]
+    rows.append(totals)
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    click.echo(f"dataset: {summary.out}  ({summary.captures} captures found)")
+    for row in [header, *rows]:
+        click.echo("  " + "  ".join(cell.rjust(w) for cell, w in zip(row, widths, strict=True)))
+    click.echo(
+        f"shards: {summary.shards_built} built, {summary.shards_skipped} already finished; "
+        f"weather requests: {summary.weather_requests}; {summary.elapsed_s:.1f} s"
+    )
+    if summary.rejects:
+        click.echo(f"rejected: {len(summary.rejects)} (see {summary.out / 'rejects.csv'})")
+        for reason, n in summary.reject_counts.items():
+            click.echo(f"  {reason:<20} {n:>5}  {REASONS.get(reason, '')}")
+    else:
+        click.echo("rejected: none")
+    if summary.manifest is not None:
+        click.echo(f"manifest: {summary.manifest}")

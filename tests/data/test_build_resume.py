@@ -1,0 +1,172 @@
+"""SIGKILL a running build at several moments, rerun it: the dataset equals an uninterrupted build.
+
+The build runs in a subprocess (its own process group, 2 spawn workers) while the test polls
+the output folder: every file under a final shard name must be a complete shard at every
+moment. After each kill the build is rerun to completion and compared with a reference build:
+the same shards with the same checksums and counts, the same meta, the same rejects.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from sedift_data.build.pipeline import BuildConfig, build_dataset
+from sedift_data.errors import SediftError
+from sedift_data.shards.dataset import open_dataset
+from sedift_data.shards.reader import read_shard_info
+from test_build_fixtures import (
+    OUT_HW,
+    TinySession,
+    manifest_checksums,
+    write_tiny_flir_session,
+    write_tiny_paired_session,
+)
+
+_RUN = (
+    "import json, sys\n"
+    "from sedift_data.build.pipeline import BuildConfig, build_dataset\n"
+    "build_dataset(BuildConfig.from_dict(json.loads(sys.argv[1])))\n"
+)
+
+
+def _config(s: TinySession, out: Path, workers: int = 2) -> BuildConfig:
+    return BuildConfig(
+        capture_dirs=(str(s.captures),),
+        rig=str(s.rig),
+        out=str(out),
+        weather=f"csv:{s.weather_csv}",
+        store=str(s.root / "weather.sqlite"),
+        shard_size=2,
+        workers=workers,
+        out_hw=OUT_HW,
+    )
+
+
+def _check_published(out: Path, seen: dict[Path, float]) -> None:
+    """Every file under a final shard name is a complete, readable shard."""
+    for path in out.glob("*/*.h5"):
+        try:
+            mtime = path.stat().st_mtime
+        except FileNotFoundError:  # removed as stale between glob and stat
+            continue
+        if seen.get(path) == mtime:
+            continue
+        try:
+            info = read_shard_info(path)
+        except FileNotFoundError:
+            continue
+        except SediftError as err:  # pragma: no cover - this is the failure we test for
+            raise AssertionError(f"partial shard under its final name: {err}") from err
+        assert info.count >= 1
+        seen[path] = mtime
+
+
+def _run_and_kill(
+    config: BuildConfig, *, after_shards: int | None = None, after_s: float | None = None
+) -> bool:
+    """Run the build in a subprocess and SIGKILL its process group; True if it was killed."""
+    out = Path(config.out)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _RUN, json.dumps(config.to_dict())],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    seen: dict[Path, float] = {}
+    start = time.monotonic()
+    killed = False
+    try:
+        while proc.poll() is None:
+            _check_published(out, seen)
+            due = (after_shards is not None and len(seen) >= after_shards) or (
+                after_s is not None and time.monotonic() - start >= after_s
+            )
+            if due:
+                os.killpg(proc.pid, signal.SIGKILL)
+                killed = True
+                break
+            if time.monotonic() - start > 120:
+                raise AssertionError("build subprocess did not finish in 120 s")
+            time.sleep(0.002)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if proc.stderr is not None:
+            err = proc.stderr.read().decode(errors="replace")
+            proc.stderr.close()
+    if not killed:
+        assert proc.returncode == 0, err
+    _check_published(out, seen)
+    return killed
+
+
+def _snapshot(out: Path) -> tuple[dict[str, tuple[int, str]], pd.DataFrame, str]:
+    meta = open_dataset(out).meta.drop(columns=["shard_row"]).reset_index(drop=True)
+    return manifest_checksums(out), meta, (out / "rejects.csv").read_text()
+
+
+@pytest.fixture(scope="module")
+def flir(tmp_path_factory: pytest.TempPathFactory) -> tuple[TinySession, tuple]:
+    s = write_tiny_flir_session(tmp_path_factory.mktemp("kill-flir"))
+    ref = s.root / "reference"
+    build_dataset(_config(s, ref, workers=1))
+    return s, _snapshot(ref)
+
+
+def _assert_same(out: Path, reference: tuple) -> None:
+    checksums, meta, rejects = _snapshot(out)
+    assert checksums == reference[0]
+    pd.testing.assert_frame_equal(meta, reference[1])
+    assert rejects == reference[2]
+    assert list(out.rglob("*.tmp")) == []
+
+
+@pytest.mark.parametrize("after_shards", [1, 3])
+def test_kill_after_k_shards_then_resume(
+    flir: tuple[TinySession, tuple], tmp_path: Path, after_shards: int
+) -> None:
+    s, reference = flir
+    out = tmp_path / "data"
+    assert _run_and_kill(_config(s, out), after_shards=after_shards)
+    assert not (out / "manifest.json").exists()  # the manifest is written last
+    summary = build_dataset(_config(s, out, workers=1))
+    assert summary.shards_skipped >= after_shards
+    _assert_same(out, reference)
+
+
+def test_kill_at_random_moments_repeatedly_then_resume(
+    flir: tuple[TinySession, tuple], tmp_path: Path
+) -> None:
+    s, reference = flir
+    out = tmp_path / "data"
+    rng = random.Random(6)
+    kills = 0
+    for _ in range(2):
+        if _run_and_kill(_config(s, out), after_s=rng.uniform(0.2, 2.0)):
+            kills += 1
+    assert kills >= 1
+    build_dataset(_config(s, out, workers=1))  # resume to completion
+    _assert_same(out, reference)
+
+
+def test_kill_and_resume_a_paired_layout_build(tmp_path: Path) -> None:
+    s = write_tiny_paired_session(tmp_path / "p", n=7)
+    ref = tmp_path / "reference"
+    build_dataset(_config(s, ref, workers=1))
+    reference = _snapshot(ref)
+    out = tmp_path / "data"
+    assert _run_and_kill(_config(s, out), after_shards=1)
+    build_dataset(_config(s, out, workers=1))
+    _assert_same(out, reference)
