@@ -421,7 +421,22 @@ def summarize_capture(capture: Capture) -> CaptureSummary:
         "params": params,
         "pip": None if capture.pip is None else dataclasses.asdict(capture.pip),
     }
-    return CaptureSummary(data=data)
+    return CaptureSummary(data=_jsonable(data))
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types; non-finite floats (e.g. from a damaged field) become None."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def describe_capture(path: str | os.PathLike[str]) -> CaptureSummary:

@@ -89,3 +89,20 @@ def test_find_captures_lists_flir_candidates(tmp_path: pathlib.Path) -> None:
     assert {c.kind for c in found} == {"flir"}
     with pytest.raises(InputNotFoundError):
         find_captures(tmp_path / "missing")
+
+
+def test_summary_is_strict_json_even_with_damaged_fields(tmp_path: pathlib.Path) -> None:
+    import json
+    import struct
+
+    from sedift_data.capture import summarize_capture
+
+    path = _write(tmp_path / "d.jpg")
+    data = bytearray(path.read_bytes())
+    cam = data.rindex(b"FLIR ONE Pro") - 0xD4  # CameraInfo start (model at 0xd4; EXIF comes first)
+    struct.pack_into("<f", data, cam + 0x90, float("nan"))  # camera range max: damaged
+    path.write_bytes(bytes(data))
+    summary = summarize_capture(read_capture(path))
+    text = json.dumps(summary.to_dict(), allow_nan=False)
+    assert json.loads(text)["format"]["camera_temp_range_c"][1] is None
+    assert "temp      5.00 .. 45.00 °C" in summary.to_text()
