@@ -366,7 +366,7 @@ class WeatherClient:
                 try:
                     cells.add(self.cell_for(q.lat, q.lon))
                 except WeatherUnavailableError:
-                    cells.add("?")
+                    continue  # no station / CSV cell here: history() reports it per capture
             return PrefetchStats(queries=len(queries), cells=len(cells), imported_rows=imported)
         margin = self.config.max_gap_hours
         now_h = int(self._clock() // 3600)
