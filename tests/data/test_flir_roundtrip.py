@@ -231,3 +231,29 @@ def test_gps_record_stores_unsigned_degrees_and_refs() -> None:
     invalid = bytearray(rec)
     invalid[0:4] = b"\x00\x00\x00\x00"
     assert parse_gps(bytes(invalid)) is None
+
+
+def test_embedded_ycbcr_png_is_converted_to_rgb() -> None:
+    import cv2
+
+    from sedift_data.flir import _container as C
+    from sedift_data.flir import _records as R
+    from sedift_data.flir import read_flir_bytes
+
+    rgb = np.zeros((16, 12, 3), np.uint8)
+    rgb[..., 0], rgb[:8, :, 1], rgb[..., 2] = 180, 100, 40
+    ycrcb = cv2.cvtColor(rgb, cv2.COLOR_RGB2YCrCb)
+    # PNG channels (R, G, B) = (Y, Cb, Cr); OpenCV writes arrays in B, G, R order
+    ok, png = cv2.imencode(".png", np.ascontiguousarray(ycrcb[..., [1, 2, 0]]))
+    assert ok
+    head = bytearray(32)
+    struct.pack_into("<HHH", head, 0, 3, 12, 16)
+    raw, _ = _scene(8, 6)
+    cam = R.build_camera_info(PARAMS, CameraMeta(), width=6, height=8, time_utc=None,
+                              tz_offset_min=0, raw_range=(0, 1))  # fmt: skip
+    sub, raw_rec = R.build_raw_data(raw)
+    fff = C.build_fff([(C.EMBEDDED_IMAGE, 5, 100, bytes(head) + png.tobytes()),
+                       (C.CAMERA_INFO, 1, 116, cam), (C.RAW_DATA, sub, 101, raw_rec)])  # fmt: skip
+    im = read_flir_bytes(fff)
+    assert im.visible is not None
+    assert np.abs(im.visible.astype(int) - rgb).max() <= 2  # YCrCb rounding only
