@@ -70,6 +70,9 @@ class Description:
         out["path"] = str(self.path)
         out["sedift_versions"] = list(self.sedift_versions)
         out["weather_providers"] = list(self.weather_providers)
+        for key in ("thermal_min_c", "thermal_max_c"):  # strict JSON has no NaN
+            if not np.isfinite(out[key]):
+                out[key] = None
         return out
 
     def to_text(self) -> str:

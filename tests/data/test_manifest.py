@@ -99,3 +99,12 @@ def test_bad_manifest_files(tmp_path: pathlib.Path) -> None:
 def test_no_shards(tmp_path: pathlib.Path) -> None:
     with pytest.raises(DatasetError, match="no shards"):
         manifest_from_shards(tmp_path, rig={}, build_options={})
+
+
+def test_same_dataset_twice_gives_the_same_checksums(tmp_path: pathlib.Path) -> None:
+    a = read_manifest(write_tiny_dataset(tmp_path / "a", n_per_split=(3, 1, 1), size_hw=HW))
+    b = read_manifest(write_tiny_dataset(tmp_path / "b", n_per_split=(3, 1, 1), size_hw=HW))
+    assert [(s.path, s.sha256) for s in a.shards] == [(s.path, s.sha256) for s in b.shards]
+    c = read_manifest(write_tiny_dataset(tmp_path / "c", n_per_split=(3, 1, 1), size_hw=HW,
+                                         seed=1))
+    assert {s.sha256 for s in a.shards}.isdisjoint({s.sha256 for s in c.shards})

@@ -69,3 +69,12 @@ def test_contact_sheet_of_empty_view(data: pathlib.Path, tmp_path: pathlib.Path)
     empty = open_dataset(data).select(split="train").select(split="val")
     with pytest.raises(ValueError, match="empty"):
         contact_sheet(empty, tmp_path / "x.png")
+
+
+def test_to_dict_is_strict_json(data: pathlib.Path) -> None:
+    import dataclasses
+    import json
+
+    d = dataclasses.replace(describe_path(data), thermal_min_c=float("nan"))
+    loaded = json.loads(json.dumps(d.to_dict(), allow_nan=False))
+    assert loaded["thermal_min_c"] is None and loaded["samples"] == 12
