@@ -25,16 +25,20 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SAMPLES = ROOT.parent / "shared" / "samples" / "flir"
 FLOOR_MS = 9.0  # perf-notes.md: visible + raw + °C
+PIECE = "  piece: "
 
 
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
-    fn()  # warm-up
-    times = []
+def _medians_ms(cases: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Median ms per case, the cases interleaved in every repeat (fair on a noisy machine)."""
+    for fn in cases.values():
+        fn()  # warm-up
+    times: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * statistics.median(times)
+        for name, fn in cases.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: 1000.0 * statistics.median(ts) for name, ts in times.items()}
 
 
 def _one_pro_file(folder: pathlib.Path) -> pathlib.Path:
@@ -68,32 +72,31 @@ def _one_pro_file(folder: pathlib.Path) -> pathlib.Path:
     )
 
 
-def _pieces(path: pathlib.Path, repeats: int) -> list[tuple[str, float]]:
-    """The floor's steps, measured on this file with OpenCV/numpy directly."""
+def _cases(path: pathlib.Path) -> dict[str, Callable[[], object]]:
+    """read_flir, and the floor's steps done with OpenCV/numpy directly on the same file."""
     import cv2
 
     from sedift_data.flir import _container as C
-    from sedift_data.flir.reader import read_flir
+    from sedift_data.flir import read_flir
+    from sedift_data.radiometry import raw_to_temp_c
 
     data = path.read_bytes()
     stream = C.parse_fff(C.join_chunks(C.scan_jpeg(data).flir_chunks))
-    png = stream.payload(stream.first(C.RAW_DATA))[32:]
-    jpg = stream.payload(stream.first(C.EMBEDDED_IMAGE))[32:]
+    png = np.frombuffer(stream.payload(stream.first(C.RAW_DATA))[32:], np.uint8)
+    jpg = np.frombuffer(stream.payload(stream.first(C.EMBEDDED_IMAGE))[32:], np.uint8)
     im = read_flir(path)
-    from sedift_data.radiometry import raw_to_temp_c
-
-    def container() -> object:
-        return C.parse_fff(C.join_chunks(C.scan_jpeg(path.read_bytes()).flir_chunks))
-
-    return [
-        ("read + join APP1 chunks + FFF directory", _median_ms(container, repeats)),
-        ("cv2.imdecode embedded JPEG", _median_ms(
-            lambda: cv2.imdecode(np.frombuffer(jpg, np.uint8), cv2.IMREAD_COLOR), repeats)),
-        ("cv2.imdecode raw PNG + byteswap", _median_ms(
-            lambda: cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED).byteswap(),
-            repeats)),
-        ("raw -> °C (float32)", _median_ms(lambda: raw_to_temp_c(im.raw, im.params), repeats)),
-    ]  # fmt: skip
+    return {
+        "read_flir: visible + raw + °C": lambda: read_flir(path),
+        "read_flir(decode_visible=False): raw + °C": lambda: read_flir(path, decode_visible=False),
+        PIECE + "read + join APP1 chunks + FFF directory": lambda: C.parse_fff(
+            C.join_chunks(C.scan_jpeg(path.read_bytes()).flir_chunks)
+        ),
+        PIECE + "cv2.imdecode embedded JPEG": lambda: cv2.imdecode(jpg, cv2.IMREAD_COLOR),
+        PIECE + "cv2.imdecode raw PNG + byteswap": lambda: cv2.imdecode(
+            png, cv2.IMREAD_UNCHANGED
+        ).byteswap(),
+        PIECE + "raw -> °C (float32)": lambda: raw_to_temp_c(im.raw, im.params),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -107,20 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[str, str, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
         one_pro = _one_pro_file(pathlib.Path(tmp))
-        size_kb = one_pro.stat().st_size / 1000
-        label = f"synthetic FLIR One Pro ({size_kb:.0f} kB)"
-        full_ms = _median_ms(lambda: read_flir(one_pro), args.repeats)
-        rows.append((label, "read_flir: visible + raw + °C", full_ms))
-        raw_ms = _median_ms(lambda: read_flir(one_pro, decode_visible=False), args.repeats)
-        rows.append((label, "read_flir(decode_visible=False): raw + °C", raw_ms))
-        pieces = _pieces(one_pro, args.repeats)
-        for step, ms in pieces:
-            rows.append((label, f"  piece: {step}", ms))
-        rows.append((label, "  sum of the pieces (this run's floor)", sum(ms for _, ms in pieces)))
+        label = f"synthetic FLIR One Pro ({one_pro.stat().st_size / 1000:.0f} kB)"
+        medians = _medians_ms(_cases(one_pro), args.repeats)
+        rows += [(label, case, ms) for case, ms in medians.items()]
+        floor = sum(ms for case, ms in medians.items() if case.startswith(PIECE))
+        rows.append((label, PIECE + "sum of the pieces (this run's floor)", floor))
         if SAMPLES.is_dir():
-            for p in sorted(SAMPLES.glob("*.jpg")):
-                rows.append((p.name, "read_flir: visible + raw + °C",
-                             _median_ms(lambda p=p: read_flir(p), args.repeats)))  # fmt: skip
+            paths = sorted(SAMPLES.glob("*.jpg"))
+            medians = _medians_ms({p.name: (lambda p=p: read_flir(p)) for p in paths}, args.repeats)
+            rows += [(name, "read_flir: visible + raw + °C", ms) for name, ms in medians.items()]
 
     width = max(len(r[0]) for r in rows)
     wcase = max(len(r[1]) for r in rows)

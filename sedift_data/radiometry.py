@@ -201,16 +201,40 @@ def raw_to_temp_c(
     """
     gain, offset = _gain_offset(params)
     counts = np.asarray(raw).astype(dtype, copy=False)
+    shift = offset - params.planck_o
+    ratio = params.planck_r1 / params.planck_r2
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        obj = counts * dtype(gain) - dtype(offset - params.planck_o)  # = raw_obj + O
-        arg = dtype(params.planck_r1 / params.planck_r2) / obj + dtype(params.planck_f)
+        obj = counts * dtype(gain) - dtype(shift)  # = raw_obj + O
+        arg = dtype(ratio) / obj + dtype(params.planck_f)
         temp = dtype(params.planck_b) / np.log(arg) - dtype(_KELVIN)
     temp = np.asarray(temp, dtype=dtype)
-    # log argument <= 1 (or a count at/below the Planck offset): no physical temperature
-    bad = ~(arg > 1) | ~np.isfinite(temp) | ~(obj > 0)
-    if bad.any():
+    if not _all_mappable(counts, gain, shift, ratio, params.planck_f):
+        # a count at/below the Planck offset, or a log argument <= 1: no physical temperature
+        bad = ~(arg > 1) | ~np.isfinite(temp) | ~(obj > 0)
         temp[bad] = np.nan
     return temp
+
+
+def _all_mappable(
+    counts: npt.NDArray[Any], gain: float, shift: float, ratio: float, planck_f: float
+) -> bool:
+    """Whether every count maps to a temperature, from the count range alone (fast path).
+
+    The model is monotonic in the count: ``obj = count * gain - shift`` must be > 0, and the log
+    argument ``ratio / obj + F`` > 1, i.e. ``obj < ratio / (1 - F)`` when F < 1. Checked with
+    margins on the extreme counts; anything doubtful goes to the per-pixel mask.
+    """
+    if counts.size == 0:
+        return True
+    lo, hi = float(counts.min()), float(counts.max())
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return False
+    obj_lo, obj_hi = lo * gain - shift, hi * gain - shift
+    if not obj_lo > 1e-3 * max(1.0, abs(shift)):
+        return False
+    if planck_f < 1.0 and not obj_hi < 0.999 * ratio / (1.0 - planck_f):
+        return False
+    return True
 
 
 def temp_c_to_raw(

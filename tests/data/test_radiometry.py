@@ -165,3 +165,23 @@ def test_params_dict_round_trip() -> None:
     assert RadiometricParams.from_dict(d) == E40
     with pytest.raises(ValueError, match="unknown"):
         RadiometricParams.from_dict({**d, "bogus": 1.0})
+
+
+def test_log_argument_at_or_below_one_gives_nan_when_f_below_one() -> None:
+    p = RadiometricParams.nominal(planck_f=0.5, emissivity=1.0, object_distance_m=0.0)
+    # arg = R1 / (R2 (S + O)) + F <= 1  <=>  S + O >= R1 / (R2 (1 - F))
+    limit = p.planck_r1 / (p.planck_r2 * (1 - p.planck_f)) - p.planck_o
+    raw = np.array([10000.0, limit * 1.01])
+    out = raw_to_temp_c(raw, p, dtype=np.float64)
+    assert np.isnan(out[1])
+    assert out[0] == pytest.approx(_raw2temp_scalar(10000.0, p), abs=1e-9)
+
+
+def test_masked_and_fast_paths_agree() -> None:
+    good = np.arange(9000, 21000, 7, dtype=np.uint16)
+    mixed = np.concatenate([good, np.array([0], np.uint16)])  # one count below the offset
+    p = RadiometricParams.nominal(object_distance_m=0.0, emissivity=1.0)
+    a = raw_to_temp_c(good, p)
+    b = raw_to_temp_c(mixed, p)
+    np.testing.assert_array_equal(b[:-1], a)
+    assert np.isnan(b[-1]) and np.all(np.isfinite(a))
