@@ -31,6 +31,7 @@ _LAZY: dict[str, str] = {
     "WeatherGapError": "sedift_data.errors",
     "WeatherRateLimitError": "sedift_data.errors",
     "WeatherUnavailableError": "sedift_data.errors",
+    "SynthOutputError": "sedift_data.errors",
     # captures, FLIR files, radiometry
     "CameraMeta": "sedift_data.capture",
     "Capture": "sedift_data.capture",
@@ -74,6 +75,10 @@ _LAZY: dict[str, str] = {
     "describe_path": "sedift_data.shards.describe",
     "VerifyReport": "sedift_data.shards.verify",
     "verify_dataset": "sedift_data.shards.verify",
+    # synthetic session
+    "SynthConfig": "sedift_data.synth.session",
+    "SynthResult": "sedift_data.synth.session",
+    "synth_session": "sedift_data.synth.session",
     # rig, parallax (calibration)
     "Camera": "sedift_data.rig",
     "Rig": "sedift_data.rig",

@@ -20,6 +20,7 @@ __all__ = [
     "RigFileError",
     "SediftError",
     "ShardSchemaError",
+    "SynthOutputError",
     "WeatherGapError",
     "WeatherRateLimitError",
     "WeatherFileError",
@@ -100,3 +101,7 @@ class CheckpointError(SediftError, ValueError):
 
 class WeatherFileError(SediftError, ValueError):
     """A weather file (CSV series, DWD product file or station list) is malformed."""
+
+
+class SynthOutputError(SediftError, FileExistsError):
+    """The synthetic-session output folder holds something other than an earlier session."""

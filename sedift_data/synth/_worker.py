@@ -1,0 +1,226 @@
+"""The per-capture work of a synthetic session: render one job and write its file(s).
+
+Runs in worker processes (or in the caller's process with one worker). A job is a plain dict
+(picklable); the result is a JSON-ready record for truth.json plus bookkeeping keys starting
+with ``_``, ``folder`` and ``pairs_row``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from sedift_data.synth._rig_truth import TrueRig, make_true_rig
+
+__all__ = ["init_worker", "job_dict", "render_job", "rig_dict"]
+
+_RENDERERS: dict[int, Any] = {}  # rig seed -> RigRenderer, one per process (rays are costly)
+
+
+def init_worker() -> None:
+    """Pool initializer: one OpenCV thread per worker process (the pool is the parallelism)."""
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def job_dict(job: dict[str, Any], config: Any, out: Path, tz_name: str) -> dict[str, Any]:
+    """The picklable job for one capture (planning fields plus what the worker needs)."""
+    from zoneinfo import ZoneInfo
+
+    t: datetime = job["time_utc"]
+    offset = t.astimezone(ZoneInfo(tz_name)).utcoffset() or timedelta(0)
+    if job["kind"] == "board":
+        rel = f"boards/{job['name']}"
+        folder = "boards"
+    else:
+        rel = f"captures/{job['category']}/{job['name']}"
+        folder = f"captures/{job['category']}"
+    return {
+        **job,
+        "time_utc": t.isoformat(),
+        "tz_offset_min": int(offset.total_seconds() // 60),
+        "out": str(out),
+        "rel": rel,
+        "folder": folder,
+        "seed": int(config.seed),
+        "layout": config.layout,
+        "noise_k": float(config.noise_k),
+    }
+
+
+def _renderer(seed: int) -> Any:
+    from sedift_data.synth._render import RigRenderer
+
+    r = _RENDERERS.get(seed)
+    if r is None:
+        r = RigRenderer(make_true_rig(seed))
+        _RENDERERS.clear()
+        _RENDERERS[seed] = r
+    return r
+
+
+def _f32(x: float) -> float:
+    """A value exactly representable in float32 (FLIR records store float32)."""
+    return float(np.float32(x))
+
+
+def radiometric_params(*, air_c: float, distance_m: float) -> Any:
+    """The capture's RadiometricParams (float32-exact, so the file holds them unchanged)."""
+    from sedift_data.radiometry import RadiometricParams
+    from sedift_data.synth.session import EMISSIVITY, PLANCK, RELATIVE_HUMIDITY
+
+    return RadiometricParams(
+        **{k: _f32(v) if k != "planck_o" else v for k, v in PLANCK.items()},
+        emissivity=_f32(EMISSIVITY),
+        object_distance_m=_f32(round(distance_m, 1)),
+        reflected_temp_c=_f32(round(air_c, 2)),
+        atmospheric_temp_c=_f32(round(air_c, 2)),
+        ir_window_temp_c=_f32(round(air_c, 2)),
+        ir_window_transmission=1.0,
+        relative_humidity=_f32(RELATIVE_HUMIDITY),
+    )
+
+
+def rig_dict(rig: TrueRig, layout: str, board: Any) -> dict[str, Any]:
+    """The true rig as a contract-4 rig-file dict (``source: "truth"``), for a layout."""
+    import cv2
+
+    from sedift_data.rig import Camera, Rig
+
+    th = rig.thermal_stored if layout == "flir" else rig.thermal_native
+    out = Rig(
+        rgb=Camera(K=rig.rgb.K, dist=rig.rgb.dist, size_wh=rig.rgb.size_wh),
+        thermal=Camera(K=th.K, dist=th.dist, size_wh=th.size_wh),
+        R=rig.R,
+        t=rig.t,
+        source="truth",
+        board=board.to_dict(),
+        opencv=cv2.__version__,
+        notes=("ground truth of a synthetic session (sedift-data synth); thermal camera at the "
+               + ("stored 4x size" if layout == "flir" else "native sensor size")),
+    )
+    return out.to_dict()
+
+
+def _pip(rig: TrueRig) -> Any:
+    """A PiP record placing the stored thermal frame on the visible image (far scene)."""
+    from sedift_data.capture import PipInfo
+
+    th = rig.thermal_stored
+    w, h = th.size_wh
+    scale = rig.rgb.K[0, 0] / th.K[0, 0]  # visible px per stored IR px
+    real2ir = rig.rgb.width / (scale * w)
+    # where the thermal image centre lands in the visible image for a point far away
+    n = th.undistort_normalized(np.array([[(w - 1) / 2, (h - 1) / 2]]))[0]
+    d_rgb = rig.R.T @ np.array([n[0], n[1], 1.0])
+    xy = rig.rgb.project((d_rgb * 1000.0)[None])[0]
+    return PipInfo(real2ir=_f32(real2ir), offset_x=int(round(xy[0] - rig.rgb.width / 2)),
+                   offset_y=int(round(xy[1] - rig.rgb.height / 2)), x1=0, x2=w - 1, y1=0,
+                   y2=h - 1)
+
+
+def _atomic_imwrite(path: Path, image: npt.NDArray[Any], params: list[int] | None = None) -> None:
+    import cv2
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        if not cv2.imwrite(tmp, image, params or []):
+            raise OSError(f"OpenCV could not write {path}")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def render_job(job: dict[str, Any]) -> dict[str, Any]:
+    """Render one board view or scene capture, write its file(s), return its truth record."""
+    from sedift_data.capture import CameraMeta, Position
+    from sedift_data.radiometry import temp_c_to_raw
+    from sedift_data.synth._capture import render_board_view, render_scene_capture
+    from sedift_data.synth._scene import BoardSpec, make_scene
+    from sedift_data.synth._weather import solar_elevation_deg
+    from sedift_data.synth.session import BOARD_AIR_C
+
+    renderer = _renderer(job["seed"])
+    rig: TrueRig = renderer.rig
+    layout = job["layout"]
+    kind_code = 1 if job["kind"] == "board" else 2
+    rng = np.random.default_rng([job["seed"] & 0xFFFFFFFF, kind_code, job["index"]])
+    t = datetime.fromisoformat(job["time_utc"]).astimezone(timezone.utc)
+    if job["kind"] == "board":
+        air = BOARD_AIR_C + float(rng.normal(0.0, 0.3))
+        cap = render_board_view(renderer, BoardSpec(), air_c=air, noise_k=job["noise_k"],
+                                layout=layout, rng=rng)
+        distance = cap.truth["distance_m"]
+    else:
+        scene = make_scene(job["category"], rng)
+        cap = render_scene_capture(renderer, scene, job["history_c"], time_utc=t,
+                                   lat=job["lat"], lon=job["lon"], clearness=job["clearness"],
+                                   noise_k=job["noise_k"], layout=layout, rng=rng)
+        air = cap.truth["air_temp_c"]
+        pts = [p["depth_m"] for p in cap.truth["points"]]
+        distance = float(np.median(pts)) if pts else 10.0
+    params = radiometric_params(air_c=air, distance_m=distance)
+    position = Position(job["lat"], job["lon"], job["alt_m"])
+    th = rig.thermal_native
+    fov = math.degrees(2 * math.atan(th.height / 2 / th.K[1, 1]))
+    camera = CameraMeta(model="FLIR ONE Pro", serial=f"SYN{job['seed'] & 0xFFFFFF:06d}",
+                        lens="synthetic", fov_deg=_f32(round(fov, 2)))
+    out = Path(job["out"])
+    rel = job["rel"]
+    tz = job["tz_offset_min"]
+    record: dict[str, Any] = {"kind": job["kind"], "name": job["name"],
+                              "category": job["category"], "folder": job["folder"]}
+    if layout == "flir":
+        from sedift_data.flir import write_flir_jpeg
+
+        raw = temp_c_to_raw(cap.thermal.stored, params, as_uint16=True)
+        path = out / f"{rel}.jpg"
+        write_flir_jpeg(path, raw=raw, params=params, visible=cap.visible, time_utc=t,
+                        tz_offset_min=tz, position=position, camera=camera, pip=_pip(rig))
+        record["file"] = path.relative_to(out).as_posix()
+    else:
+        import cv2
+
+        raw = temp_c_to_raw(cap.thermal.native, params, as_uint16=True)
+        folder = out / job["folder"]
+        rgb_path = folder / "rgb" / f"{job['name']}.jpg"
+        th_path = folder / "thermal" / f"{job['name']}.tiff"
+        _atomic_imwrite(rgb_path, cv2.cvtColor(cap.visible, cv2.COLOR_RGB2BGR),
+                        [cv2.IMWRITE_JPEG_QUALITY, 92])
+        _atomic_imwrite(th_path, raw)
+        record["file"] = th_path.relative_to(out).as_posix()
+        record["rgb_file"] = rgb_path.relative_to(out).as_posix()
+        local = t + timedelta(minutes=tz)
+        sign = "+" if tz >= 0 else "-"
+        stamp = local.strftime("%Y-%m-%dT%H:%M:%S") + f"{sign}{abs(tz) // 60:02d}:{abs(tz) % 60:02d}"
+        record["pairs_row"] = {"name": job["name"], "time_utc": stamp, "lat": repr(job["lat"]),
+                               "lon": repr(job["lon"]), "alt_m": f"{job['alt_m']:.2f}",
+                               **{k: repr(v) for k, v in params.to_dict().items()},
+                               "camera_model": camera.model, "camera_serial": camera.serial}
+    local = (t + timedelta(minutes=tz)).replace(tzinfo=timezone(timedelta(minutes=tz)))
+    record.update(
+        time_utc=t.strftime("%Y-%m-%dT%H:%M:%SZ"),
+        time_local=local.isoformat(),
+        tz_offset_min=tz,
+        position={"lat": job["lat"], "lon": job["lon"], "alt_m": job["alt_m"]},
+        emissivity=params.emissivity,
+        object_distance_m=params.object_distance_m,
+        raw_range=[int(raw.min()), int(raw.max())],
+        _time=t,
+    )
+    if job["kind"] == "capture":
+        record["clearness"] = round(float(job["clearness"]), 4)
+        record["solar_elevation_deg"] = round(solar_elevation_deg(t, job["lat"], job["lon"]), 3)
+    record.update(cap.truth)
+    return record
