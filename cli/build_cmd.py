@@ -46,57 +46,88 @@ def _parse_split(
 )
 @click.option("--rig", required=True, help="Rig file (JSON) or rig name such as flir-one-pro.")
 @click.option(
-    "--out", "out", required=True, type=click.Path(file_okay=False),
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(file_okay=False),
     help="Dataset folder to write; rerunning the same command resumes into it.",
 )
 @click.option(
-    "--labels", type=click.Path(exists=True, dir_okay=False),
+    "--labels",
+    type=click.Path(exists=True, dir_okay=False),
     help="CSV with columns source (or path/file/name) and category; overrides folder names.",
 )
 @click.option(
-    "--weather", default="open-meteo", show_default=True,
+    "--weather",
+    default="open-meteo",
+    show_default=True,
     help="Weather provider: open-meteo, dwd:PATH (CDC hourly TU zip/txt) or csv:PATH "
     "(time_utc,temp_c[,lat,lon]).",
 )
 @click.option(
-    "--split", "split", default="0.9,0.05,0.05", show_default=True, callback=_parse_split,
+    "--split",
+    "split",
+    default="0.9,0.05,0.05",
+    show_default=True,
+    callback=_parse_split,
     help="Train,val,test fractions (or percentages), assigned by a stable hash of the content.",
 )
 @click.option(
-    "--group-by", type=click.Choice(["none", "folder"]), default="none", show_default=True,
+    "--group-by",
+    type=click.Choice(["none", "folder"]),
+    default="none",
+    show_default=True,
     help="'folder' keeps every capture of one folder in one split (near-duplicate scenes).",
 )
 @click.option(
-    "--shard-size", type=click.IntRange(min=1), default=256, show_default=True,
+    "--shard-size",
+    type=click.IntRange(min=1),
+    default=256,
+    show_default=True,
     help="Captures per shard file.",
 )
 @click.option(
-    "--workers", type=click.IntRange(min=1), default=None,
+    "--workers",
+    type=click.IntRange(min=1),
+    default=None,
     help="Worker processes building shards (default: all cores).",
 )
 @click.option("--offline", is_flag=True, help="Never use the network; weather from the store only.")
 @click.option(
-    "--plane-depth", type=click.FloatRange(min=0, min_open=True), default=None,
+    "--plane-depth",
+    type=click.FloatRange(min=0, min_open=True),
+    default=None,
     help="Register on a plane at this depth in metres instead of at infinity (close scenes).",
 )
 @click.option(
-    "--min-depth", type=click.FloatRange(min=0, min_open=True), default=2.5, show_default=True,
+    "--min-depth",
+    type=click.FloatRange(min=0, min_open=True),
+    default=2.5,
+    show_default=True,
     help="Minimum scene depth in metres for the parallax bound recorded per capture.",
 )
 @click.option(
-    "--default-position", callback=_parse_position, default=None, metavar="LAT,LON",
+    "--default-position",
+    callback=_parse_position,
+    default=None,
+    metavar="LAT,LON",
     help="Position for captures without GPS (otherwise they are rejected).",
 )
 @click.option(
-    "--default-tz", default=None, metavar="ZONE",
-    help="IANA time zone for local capture times when the position gives none (e.g. Europe/Berlin).",
+    "--default-tz",
+    default=None,
+    metavar="ZONE",
+    help="IANA zone for local capture times when the position gives none (e.g. Europe/Berlin).",
 )
 @click.option(
-    "--store", type=click.Path(dir_okay=False), default=None,
+    "--store",
+    type=click.Path(dir_okay=False),
+    default=None,
     help="Weather store (SQLite); default: $SEDIFT_WEATHER_STORE or the user cache folder.",
 )
 @click.option(
-    "--allow-gaps", is_flag=True,
+    "--allow-gaps",
+    is_flag=True,
     help="Keep captures whose weather history has long gaps (NaN there) instead of rejecting.",
 )
 @click.option("--no-progress", is_flag=True, help="Do not show progress bars.")
@@ -125,7 +156,8 @@ def build_dataset(
     capture's category comes from its folder (urban, nature, object; buildings, objects) or
     from --labels. Killed builds resume: rerun the same command.
     """
-    from sedift_data.build.pipeline import BuildConfig, build_dataset as run_build
+    from sedift_data.build.pipeline import BuildConfig
+    from sedift_data.build.pipeline import build_dataset as run_build
 
     try:
         config = BuildConfig(
@@ -164,7 +196,10 @@ def _print_summary(summary: BuildSummary) -> None:
         rows.append([split, *(str(per.get(c, 0)) for c in categories), str(sum(per.values()))])
     totals = [
         "all",
-        *(str(sum(summary.counts.get(s, {}).get(c, 0) for s in summary.counts)) for c in categories),
+        *(
+            str(sum(summary.counts.get(s, {}).get(c, 0) for s in summary.counts))
+            for c in categories
+        ),
         str(summary.total),
     ]
     rows.append(totals)

@@ -58,8 +58,8 @@ __all__ = [
     "DEFAULT_MIN_DEPTH_M",
     "DEFAULT_OUT_HW",
     "RegisteredPair",
-    "RegistrationMaps",
     "Registrar",
+    "RegistrationMaps",
     "compute_maps",
     "register_capture",
 ]
@@ -219,12 +219,24 @@ def _rotate(a: npt.NDArray[Any], rotation: Rotation) -> npt.NDArray[Any]:
 def _project(
     points: npt.NDArray[np.float64], K: npt.NDArray[np.float64], dist: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
-    """Project (N, 3) camera-frame points with distortion -> (N, 2) pixels."""
-    import cv2
+    """Project (N, 3) camera-frame points with OpenCV's (k1, k2, p1, p2, k3) model -> (N, 2).
 
-    zero = np.zeros(3)
-    out, _ = cv2.projectPoints(points.reshape(-1, 1, 3), zero, zero, K, dist)
-    return out.reshape(-1, 2)
+    The same model as ``cv2.projectPoints`` with zero pose (the tests compare the two), in
+    numpy: 20x faster for a full output grid.
+    """
+    x = points[:, 0] / points[:, 2]
+    y = points[:, 1] / points[:, 2]
+    k1, k2, p1, p2, k3 = (float(v) for v in np.asarray(dist, dtype=np.float64).reshape(-1)[:5])
+    if k1 or k2 or p1 or p2 or k3:
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    else:
+        xd, yd = x, y
+    u = K[0, 0] * xd + K[0, 1] * yd + K[0, 2]
+    v = K[1, 1] * yd + K[1, 2]
+    return np.column_stack([u, v])
 
 
 def _undistort_normalized(
@@ -250,9 +262,13 @@ def _thermal_points(
     depth_m: float | None,
 ) -> npt.NDArray[np.float64]:
     """Thermal-frame points for RGB rays (N, 3) with z = 1 at depth Z (None = infinity)."""
-    if depth_m is None:
-        return rays @ R.T
-    return (rays * depth_m) @ R.T + t
+    scale = 1.0 if depth_m is None else float(depth_m)
+    offset = np.zeros(3) if depth_m is None else t
+    out = np.empty_like(rays)
+    for i in range(3):  # R @ X per row, without a BLAS call (slow for (N, 3) @ (3, 3) here)
+        out[:, i] = scale * (R[i, 0] * rays[:, 0] + R[i, 1] * rays[:, 1] + R[i, 2] * rays[:, 2])
+        out[:, i] += offset[i]
+    return out
 
 
 def compute_maps(
@@ -311,17 +327,18 @@ def compute_maps(
     ys, xs = np.mgrid[0:h_s, 0:w_s]
     grid_xy = np.column_stack([xs.ravel(), ys.ravel()]).astype(np.float64)
     if np.any(dist_rgb):
-        mx, my = cv2.initUndistortRectifyMap(
-            out_K, dist_rgb, None, out_K, (w_s, h_s), cv2.CV_32FC1
-        )
+        mx, my = cv2.initUndistortRectifyMap(out_K, dist_rgb, None, out_K, (w_s, h_s), cv2.CV_32FC1)
         rgb_inside = (mx >= -0.5) & (mx <= w_s - 0.5) & (my >= -0.5) & (my <= h_s - 0.5)
         rgb_map_x, rgb_map_y = _rotate(mx, rotation), _rotate(my, rotation)
     else:
         rgb_inside = np.ones((h_s, w_s), dtype=bool)
 
     # 2. Thermal: rays of the output pixels -> thermal camera -> distorted thermal pixels.
-    norm = np.linalg.solve(out_K, np.column_stack([grid_xy, np.ones(len(grid_xy))]).T).T
-    rays = norm / norm[:, 2:3]
+    # out_K is upper triangular: invert it per pixel directly (fast, exact)
+    fy, cy = out_K[1, 1], out_K[1, 2]
+    ry = (grid_xy[:, 1] - cy) / fy
+    rx = (grid_xy[:, 0] - out_K[0, 2] - out_K[0, 1] * ry) / out_K[0, 0]
+    rays = np.column_stack([rx, ry, np.ones(len(grid_xy))])
     pts = _thermal_points(rays, R, t, plane_depth_m)
     if np.any(pts[:, 2] <= 1e-9):
         raise RigFileError(
@@ -446,7 +463,9 @@ class Registrar:
         """Register one capture (see :func:`register_capture`)."""
         visible = capture.visible
         if visible is None:
-            raise CaptureFormatError("capture has no visible image to register", path=capture.source)
+            raise CaptureFormatError(
+                "capture has no visible image to register", path=capture.source
+            )
         temp_c = np.asarray(capture.temp_c, dtype=np.float32)
         raw = np.asarray(capture.raw)
         if visible.ndim != 3 or visible.shape[2] != 3 or temp_c.ndim != 2:
@@ -530,10 +549,16 @@ def apply_maps(
 def rig_fingerprint(rig: Rig) -> str:
     """A short stable hash of a rig's geometry (cameras, R, t), for caching and provenance."""
     parts = {
-        "rgb": [np.asarray(rig.rgb.K).tolist(), np.asarray(rig.rgb.dist).tolist(),
-                list(rig.rgb.size_wh)],
-        "thermal": [np.asarray(rig.thermal.K).tolist(), np.asarray(rig.thermal.dist).tolist(),
-                    list(rig.thermal.size_wh)],
+        "rgb": [
+            np.asarray(rig.rgb.K).tolist(),
+            np.asarray(rig.rgb.dist).tolist(),
+            list(rig.rgb.size_wh),
+        ],
+        "thermal": [
+            np.asarray(rig.thermal.K).tolist(),
+            np.asarray(rig.thermal.dist).tolist(),
+            list(rig.thermal.size_wh),
+        ],
         "R": np.asarray(rig.R).tolist(),
         "t": np.asarray(rig.t).tolist(),
     }

@@ -187,12 +187,16 @@ def discover_captures(
             category = None
             if labels:
                 category = _label_for(
-                    labels, source=source, rel=rel_to_root.as_posix(), path=resolved,
+                    labels,
+                    source=source,
+                    rel=rel_to_root.as_posix(),
+                    path=resolved,
                     name=cand.name,
                 )
                 if category is not None:
                     used_labels.update(
-                        k for k in (source, rel_to_root.as_posix(), resolved.name, cand.name)
+                        k
+                        for k in (source, rel_to_root.as_posix(), resolved.name, cand.name)
                         if k in labels
                     )
             if category is None:

@@ -31,26 +31,36 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import math
 import multiprocessing
 import os
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
-from sedift_data.build.discover import CATEGORIES, CaptureRef, discover_captures, read_labels
-from sedift_data.build.rejects import REJECTS_NAME, Reject, count_reasons, write_rejects
-from sedift_data.build.splits import DEFAULT_FRACTIONS, SPLIT_NAMES, assign_split
+from sedift_data.build._worker import (
+    _WORKER,
+    STATE_DIR,
+    _build_shard,
+    _finished_state,
+    _init_worker,
+    _Item,
+    _Scan,
+    _scan_chunk,
+    _ShardJob,
+    _WorkerSetup,
+)
+from sedift_data.build.config import MAX_EXIT_STATUS, BuildConfig, BuildSummary, weather_config
+from sedift_data.build.discover import CATEGORIES, discover_captures, read_labels
+from sedift_data.build.rejects import REJECTS_NAME, Reject, write_rejects
+from sedift_data.build.splits import SPLIT_NAMES, assign_split
 from sedift_data.errors import (
     DatasetError,
-    SediftError,
     WeatherGapError,
     WeatherRateLimitError,
     WeatherUnavailableError,
@@ -60,516 +70,7 @@ __all__ = ["MAX_EXIT_STATUS", "BuildConfig", "BuildSummary", "build_dataset", "w
 
 logger = logging.getLogger(__name__)
 
-MAX_EXIT_STATUS = 100
-"""The CLI's exit status is the number of rejected captures, capped at this value."""
-
-STATE_DIR = ".build"
-
-
-def _deterministic_filters() -> dict[str, dict[str, Any]]:
-    """The schema's filters plus ``track_times=False``: no creation times in the datasets'
-    headers, so the same samples give the same bytes (a resumed build = an uninterrupted one)."""
-    from sedift_data.shards._schema import COMPRESSION
-
-    return {name: {**filters, "track_times": False} for name, filters in COMPRESSION.items()}
 _SCAN_CHUNK = 16
-
-
-# -- configuration ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class BuildConfig:
-    """Options of :func:`build_dataset`.
-
-    Attributes:
-        capture_dirs: Folders searched recursively for captures.
-        rig: Rig file path, or a rig name (``flir-one-pro``).
-        out: Dataset folder to write (created; a rerun resumes into it).
-        labels: Optional labels CSV (see :mod:`sedift_data.build.discover`).
-        weather: ``"open-meteo"``, ``"dwd:PATH"`` or ``"csv:PATH"``.
-        split: (train, val, test) fractions summing to 1.
-        group_by: ``"none"`` (split by capture content) or ``"folder"`` (one folder, one split).
-        shard_size: Captures per shard.
-        workers: Worker processes; None = all cores.
-        offline: Never touch the network (weather from the store / local files only).
-        plane_depth_m: Register on a plane at this depth (m) instead of at infinity.
-        min_depth_m: Minimum scene depth (m) for the recorded parallax bound.
-        default_position: (lat, lon) for captures without GPS; None rejects them.
-        default_tz: IANA zone for local capture times when the position gives none.
-        store: The weather store (SQLite); None = the weather module's default.
-        allow_gaps: Keep captures whose weather history has long gaps (NaN there).
-        out_hw: (H, W) of the output grid.
-        open_meteo_url: Base URL of the Open-Meteo archive API (tests, mirrors).
-    """
-
-    capture_dirs: tuple[str, ...]
-    rig: str
-    out: str
-    labels: str | None = None
-    weather: str = "open-meteo"
-    split: tuple[float, float, float] = DEFAULT_FRACTIONS
-    group_by: Literal["none", "folder"] = "none"
-    shard_size: int = 256
-    workers: int | None = None
-    offline: bool = False
-    plane_depth_m: float | None = None
-    min_depth_m: float = 2.5
-    default_position: tuple[float, float] | None = None
-    default_tz: str | None = None
-    store: str | None = None
-    allow_gaps: bool = False
-    out_hw: tuple[int, int] = (480, 640)
-    open_meteo_url: str | None = None
-
-    def __post_init__(self) -> None:
-        from sedift_data.build.splits import parse_fractions
-
-        if isinstance(self.capture_dirs, (str, os.PathLike)):
-            object.__setattr__(self, "capture_dirs", (os.fspath(self.capture_dirs),))
-        object.__setattr__(self, "capture_dirs", tuple(os.fspath(p) for p in self.capture_dirs))
-        if not self.capture_dirs:
-            raise ValueError("capture_dirs: give at least one capture folder")
-        object.__setattr__(self, "rig", os.fspath(self.rig))
-        object.__setattr__(self, "out", os.fspath(self.out))
-        if self.labels is not None:
-            object.__setattr__(self, "labels", os.fspath(self.labels))
-        if self.store is not None:
-            object.__setattr__(self, "store", os.fspath(self.store))
-        parse_fractions(",".join(str(f) for f in self.split))  # validates
-        object.__setattr__(self, "split", tuple(float(f) for f in self.split))
-        if self.group_by not in ("none", "folder"):
-            raise ValueError(f"group_by must be 'none' or 'folder', got {self.group_by!r}")
-        if int(self.shard_size) < 1:
-            raise ValueError(f"shard_size must be >= 1, got {self.shard_size}")
-        if self.workers is not None and int(self.workers) < 1:
-            raise ValueError(f"workers must be >= 1, got {self.workers}")
-        if self.plane_depth_m is not None and not self.plane_depth_m > 0:
-            raise ValueError(f"plane_depth_m must be > 0 metres, got {self.plane_depth_m}")
-        if not self.min_depth_m > 0:
-            raise ValueError(f"min_depth_m must be > 0 metres, got {self.min_depth_m}")
-        if self.default_position is not None:
-            lat, lon = (float(v) for v in self.default_position)
-            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-                raise ValueError(f"default_position must be lat,lon in degrees, got {lat},{lon}")
-            object.__setattr__(self, "default_position", (lat, lon))
-        if len(self.out_hw) != 2 or min(self.out_hw) < 1:
-            raise ValueError(f"out_hw must be (H, W) >= 1, got {self.out_hw}")
-        object.__setattr__(self, "out_hw", (int(self.out_hw[0]), int(self.out_hw[1])))
-        weather_config(self)  # validates the weather spec
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict of every option."""
-        out = asdict(self)
-        for key in ("capture_dirs", "split", "out_hw", "default_position"):
-            if out[key] is not None:
-                out[key] = list(out[key])
-        return out
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> BuildConfig:
-        """Inverse of :meth:`to_dict`."""
-        d = dict(data)
-        for key in ("capture_dirs", "split", "out_hw", "default_position"):
-            if d.get(key) is not None:
-                d[key] = tuple(d[key])
-        return cls(**d)
-
-    def content_options(self) -> dict[str, Any]:
-        """The options that shape the dataset's content (recorded in the manifest).
-
-        Leaves out what does not change a byte of the result (workers, store, offline, URL).
-        """
-        d = self.to_dict()
-        for key in ("workers", "store", "offline", "open_meteo_url", "out"):
-            d.pop(key)
-        return d
-
-
-def weather_config(config: BuildConfig) -> Any:
-    """The :class:`~sedift_data.weather.WeatherConfig` of a build's ``weather`` option.
-
-    Raises:
-        ValueError: If the spec is not ``open-meteo``, ``dwd:PATH`` or ``csv:PATH``.
-    """
-    from sedift_data.weather import WeatherConfig
-
-    spec = config.weather.strip()
-    provider, _, path = spec.partition(":")
-    provider = provider.strip().lower()
-    if provider == "open-meteo" and not path:
-        file_path = None
-    elif provider in ("dwd", "csv") and path:
-        file_path = path
-    else:
-        raise ValueError(
-            f"weather must be 'open-meteo', 'dwd:PATH' or 'csv:PATH', got {config.weather!r}"
-        )
-    kwargs: dict[str, Any] = {
-        "provider": provider,
-        "path": file_path,
-        "store_path": config.store,
-        "offline": config.offline,
-        "allow_gaps": config.allow_gaps,
-        "open_meteo_url": config.open_meteo_url,
-    }
-    if config.default_tz is not None:
-        kwargs["default_tz"] = config.default_tz
-    return WeatherConfig(**kwargs)
-
-
-# -- results ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class BuildSummary:
-    """What a build did.
-
-    Attributes:
-        out: The dataset folder.
-        captures: Captures found.
-        counts: Samples in the dataset, ``{split: {category: n}}``.
-        rejects: The rejected captures.
-        shards_built: Shards written by this run.
-        shards_skipped: Shards already finished by an earlier run (verified, kept).
-        weather_requests: HTTP requests the weather client made.
-        elapsed_s: Wall time of the build, seconds.
-        manifest: Path of ``manifest.json``, or None when every capture was rejected.
-    """
-
-    out: Path
-    captures: int
-    counts: dict[str, dict[str, int]]
-    rejects: tuple[Reject, ...]
-    shards_built: int
-    shards_skipped: int
-    weather_requests: int
-    elapsed_s: float
-    manifest: Path | None
-
-    @property
-    def total(self) -> int:
-        """Samples in the dataset."""
-        return sum(n for per_cat in self.counts.values() for n in per_cat.values())
-
-    @property
-    def reject_counts(self) -> dict[str, int]:
-        """``{reason: count}``."""
-        return count_reasons(self.rejects)
-
-    @property
-    def exit_status(self) -> int:
-        """Number of rejected captures, capped at :data:`MAX_EXIT_STATUS` (0 = none)."""
-        return min(len(self.rejects), MAX_EXIT_STATUS)
-
-
-# -- records passed between the parent and the workers ----------------------------------------
-
-
-@dataclass(frozen=True, kw_only=True)
-class _Scan:
-    ref: CaptureRef
-    sha256: str = ""
-    time_utc: datetime | None = None
-    time_local: datetime | None = None
-    time_source: str | None = None
-    position: tuple[float, float, float | None] | None = None
-    error: str | None = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class _Item:
-    path: str
-    source: str
-    sha256: str
-    split: str
-    category: str
-    time_utc: datetime
-    time_source: str
-    lat: float
-    lon: float
-    alt_m: float | None
-    position_source: str
-    weather: np.ndarray
-    weather_interpolated: np.ndarray
-    weather_provider: str
-    weather_cell: str
-    weather_model: str
-
-    def key_parts(self) -> list[Any]:
-        return [
-            self.sha256, self.source, self.split, self.category, self.time_utc.isoformat(),
-            self.time_source, repr(self.lat), repr(self.lon), repr(self.alt_m),
-            self.position_source, self.weather_provider, self.weather_cell, self.weather_model,
-            hashlib.sha256(self.weather.tobytes() + self.weather_interpolated.tobytes()).hexdigest(),
-        ]
-
-
-@dataclass(frozen=True, kw_only=True)
-class _ShardJob:
-    name: str  # "<split>/<category>-NNNNN.h5"
-    split: str
-    category: str
-    items: tuple[_Item, ...]
-    key: str
-
-
-@dataclass(frozen=True, kw_only=True)
-class _WorkerSetup:
-    rig: dict[str, Any]
-    out: str
-    out_hw: tuple[int, int]
-    plane_depth_m: float | None
-    min_depth_m: float
-
-
-# -- worker side -----------------------------------------------------------------------------
-
-_WORKER: dict[str, Any] = {}
-
-
-class _ParentGone(RuntimeError):
-    """The build process died: a worker stops rather than race a rerun for the same shard."""
-
-
-def _init_worker(setup: _WorkerSetup | None, progress_queue: Any, in_pool: bool = True) -> None:
-    _WORKER.clear()
-    _WORKER["setup"] = setup
-    _WORKER["queue"] = progress_queue
-    _WORKER["registrar"] = None
-    _WORKER["ppid"] = os.getppid() if in_pool else None
-
-
-def _check_parent() -> None:
-    ppid = _WORKER.get("ppid")
-    if ppid is not None and os.getppid() != ppid:
-        raise _ParentGone("the build process is gone; abandoning this shard")
-
-
-def _registrar() -> Any:
-    from sedift_data.registration import Registrar
-    from sedift_data.rig import Rig
-
-    if _WORKER.get("registrar") is None:
-        setup: _WorkerSetup = _WORKER["setup"]
-        _WORKER["registrar"] = Registrar(
-            Rig.from_dict(setup.rig),
-            out_hw=setup.out_hw,
-            plane_depth_m=setup.plane_depth_m,
-            min_depth_m=setup.min_depth_m,
-        )
-    return _WORKER["registrar"]
-
-
-def _tick(n: int = 1) -> None:
-    q = _WORKER.get("queue")
-    cb = _WORKER.get("callback")
-    if q is not None:
-        q.put(n)
-    elif cb is not None:
-        cb(n)
-
-
-def _scan_chunk(refs: Sequence[CaptureRef]) -> list[_Scan]:
-    """Read each capture's metadata (no visible decode)."""
-    from sedift_data.capture import read_capture
-
-    out = []
-    for ref in refs:
-        try:
-            cap = read_capture(ref.path, decode_visible=False)
-        except (SediftError, OSError) as err:
-            out.append(_Scan(ref=ref, error=str(err)))
-            continue
-        pos = None
-        if cap.position is not None:
-            pos = (float(cap.position.lat), float(cap.position.lon), cap.position.alt_m)
-        out.append(
-            _Scan(
-                ref=ref,
-                sha256=cap.sha256,
-                time_utc=cap.time_utc,
-                time_local=cap.time_local,
-                time_source=cap.time_source,
-                position=pos,
-            )
-        )
-    return out
-
-
-def _param(params: Any, name: str) -> float | None:
-    if params is None:
-        return None
-    value = getattr(params, name, None)
-    return None if value is None else float(value)
-
-
-def _meta_row(item: _Item, cap: Any, pair: Any) -> dict[str, Any]:
-    params = cap.params
-    return {
-        "image_id": item.sha256[:16],
-        "source": item.source,
-        "sha256": item.sha256,
-        "time_utc": item.time_utc,
-        "time_source": item.time_source,
-        "lat": item.lat,
-        "lon": item.lon,
-        "category": item.category,
-        "split": item.split,
-        "camera_model": cap.camera.model if cap.camera is not None else "",
-        "camera_serial": cap.camera.serial if cap.camera is not None else "",
-        "emissivity": _param(params, "emissivity"),
-        "object_distance_m": _param(params, "object_distance_m"),
-        "reflected_temp_c": _param(params, "reflected_temp_c"),
-        "atmospheric_temp_c": _param(params, "atmospheric_temp_c"),
-        "relative_humidity": _param(params, "relative_humidity"),
-        "parallax_bound_px": float(pair.parallax_px),
-        "weather_provider": item.weather_provider,
-        # extra columns (beyond the schema's required ones)
-        "alt_m": math.nan if item.alt_m is None else float(item.alt_m),
-        "position_source": item.position_source,
-        "weather_cell": item.weather_cell,
-        "weather_model": item.weather_model,
-        "min_depth_m": float(pair.min_depth_m),
-        "plane_depth_m": math.nan if pair.plane_depth_m is None else float(pair.plane_depth_m),
-        "rotation": pair.rotation,
-        "valid_fraction": float(pair.valid_fraction),
-    }
-
-
-def _state_path(out: Path, name: str) -> Path:
-    return out / STATE_DIR / (name[: -len(".h5")] + ".json")
-
-
-def _write_json_atomic(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=1, sort_keys=True)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def _build_shard(job: _ShardJob) -> dict[str, Any]:
-    """Build one shard (in a worker); return its state record (also written to disk)."""
-    from sedift_data.capture import read_capture
-    from sedift_data.errors import CaptureFormatError, RigFileError
-    from sedift_data.shards.manifest import shard_entry
-    from sedift_data.shards.writer import ShardWriter
-
-    setup: _WorkerSetup = _WORKER["setup"]
-    out = Path(setup.out)
-    final = out / job.name
-    registrar = _registrar()
-    rejects: list[list[str]] = []
-    writer = ShardWriter(
-        final,
-        rig_json=setup.rig,
-        split=job.split,
-        category=job.category,
-        height=setup.out_hw[0],
-        width=setup.out_hw[1],
-        attrs={"build_key": job.key},
-        compression=_deterministic_filters(),
-    )
-    writer.open()
-    try:
-        for item in job.items:
-            _check_parent()
-            try:
-                cap = read_capture(item.path)
-            except (SediftError, OSError) as err:
-                rejects.append([item.source, "unreadable", str(err)])
-                _tick()
-                continue
-            if cap.sha256 != item.sha256:
-                rejects.append([item.source, "changed", "sha256 differs from the scan; rerun"])
-                _tick()
-                continue
-            try:
-                pair = registrar.register(cap)
-            except (CaptureFormatError, RigFileError) as err:
-                rejects.append([item.source, "registration", str(err)])
-                _tick()
-                continue
-            writer.add(
-                rgb=pair.rgb,
-                thermal=pair.thermal,
-                raw=pair.raw,
-                valid=pair.valid,
-                weather=item.weather,
-                weather_interpolated=item.weather_interpolated,
-                meta=_meta_row(item, cap, pair),
-            )
-            del cap, pair
-            _tick()
-        _check_parent()
-        if writer.count:
-            writer.close()
-            entry: dict[str, Any] | None = shard_entry(out, final).to_dict()
-        else:
-            writer.abort()
-            final.unlink(missing_ok=True)
-            entry = None
-    except BaseException:
-        writer.abort()
-        raise
-    state = {"name": job.name, "key": job.key, "entry": entry, "rejects": rejects}
-    _write_json_atomic(_state_path(out, job.name), state)
-    return state
-
-
-# -- parent side -----------------------------------------------------------------------------
-
-
-def _finished_state(out: Path, job: _ShardJob) -> dict[str, Any] | None:
-    """The state of a shard finished by an earlier run, verified; None if it must be built.
-
-    A shard is kept when its state file has this plan's key and the file still has the
-    recorded size, checksum and count. A shard published just before a kill, whose state file
-    was never written, is kept too when its ``build_key`` attribute is this plan's key and it
-    holds every planned capture (publishing is atomic, so such a file is complete); its state
-    file is then written.
-    """
-    from sedift_data.shards.manifest import shard_entry, sha256_file
-    from sedift_data.shards.reader import read_shard_info
-
-    path = _state_path(out, job.name)
-    final = out / job.name
-    try:
-        state = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        state = None
-    if isinstance(state, dict) and state.get("key") == job.key:
-        entry = state.get("entry")
-        if entry is None:
-            return state if not final.exists() else None
-        try:
-            if final.stat().st_size == entry["bytes"] and sha256_file(final) == entry["sha256"]:
-                if read_shard_info(final).count == entry["count"]:
-                    return state
-        except (OSError, SediftError, KeyError, TypeError):
-            pass
-        return None
-    try:
-        info = read_shard_info(final)
-    except (OSError, SediftError):
-        return None
-    if info.attrs.get("build_key") != job.key or info.count != len(job.items):
-        return None
-    state = {
-        "name": job.name,
-        "key": job.key,
-        "entry": shard_entry(out, final).to_dict(),
-        "rejects": [],
-    }
-    _write_json_atomic(path, state)
-    return state
 
 
 def _resolve_time(
@@ -587,10 +88,14 @@ def _resolve_time(
     except ValueError as err:
         return None, "", Reject(source=src, reason="no-time", detail=str(err))
     if zone_source == "default-tz" and default_tz is None:
-        return None, "", Reject(
-            source=src,
-            reason="no-time-zone",
-            detail="local time without a zone and no zone at its position; give --default-tz",
+        return (
+            None,
+            "",
+            Reject(
+                source=src,
+                reason="no-time-zone",
+                detail="local time without a zone and no zone at its position; give --default-tz",
+            ),
         )
     base = scan.time_source or "unknown"
     time_source = base if zone_source == "utc" else f"{base}+{zone_source}"
@@ -653,7 +158,10 @@ def _clean_stale(out: Path, jobs: Sequence[_ShardJob]) -> None:
             for p in folder.iterdir():
                 if p.name.endswith(".tmp"):
                     p.unlink(missing_ok=True)
-                elif p.name.endswith(suffix) and f"{split}/{p.name[: -len(suffix)]}.h5" not in planned:
+                elif (
+                    p.name.endswith(suffix)
+                    and f"{split}/{p.name[: -len(suffix)]}.h5" not in planned
+                ):
                     logger.info("removing %s (not in this build's plan)", p)
                     p.unlink(missing_ok=True)
 
@@ -766,7 +274,9 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
     pool = None
     if n_workers > 1:
         pool = ProcessPoolExecutor(
-            max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
+            max_workers=n_workers,
+            mp_context=ctx,
+            initializer=_init_worker,
             initargs=(setup, queue),
         )
     else:
@@ -795,7 +305,9 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
                 continue
             if scan.sha256 in seen:
                 rejects.append(
-                    Reject(source=src, reason="duplicate", detail=f"same sha256 as {seen[scan.sha256]}")
+                    Reject(
+                        source=src, reason="duplicate", detail=f"same sha256 as {seen[scan.sha256]}"
+                    )
                 )
                 continue
             seen[scan.sha256] = src
@@ -814,8 +326,11 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
                 pos, pos_source = (*config.default_position, None), "default"
             else:
                 rejects.append(
-                    Reject(source=src, reason="no-position",
-                           detail="no GPS position; give --default-position LAT,LON")
+                    Reject(
+                        source=src,
+                        reason="no-position",
+                        detail="no GPS position; give --default-position LAT,LON",
+                    )
                 )
                 continue
             when, time_source, bad = _resolve_time(scan, (pos[0], pos[1]), config.default_tz)
@@ -942,4 +457,3 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
             path=out,
         )
     return summary
-

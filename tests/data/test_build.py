@@ -11,15 +11,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from sedift_data.build.discover import discover_captures, read_labels
-from sedift_data.build.pipeline import BuildConfig, build_dataset
-from sedift_data.build.rejects import read_rejects
-from sedift_data.build.splits import assign_split
-from sedift_data.capture import Position
-from sedift_data.errors import DatasetError
-from sedift_data.flir import write_flir_jpeg
-from sedift_data.shards.dataset import open_dataset
 from test_build_fixtures import (
     OUT_HW,
     PARAMS,
@@ -30,6 +21,15 @@ from test_build_fixtures import (
     write_tiny_paired_session,
     write_weather_csv,
 )
+
+from sedift_data.build.discover import discover_captures, read_labels
+from sedift_data.build.pipeline import BuildConfig, build_dataset
+from sedift_data.build.rejects import read_rejects
+from sedift_data.build.splits import assign_split
+from sedift_data.capture import Position
+from sedift_data.errors import DatasetError
+from sedift_data.flir import write_flir_jpeg
+from sedift_data.shards.dataset import open_dataset
 
 
 def _config(s: TinySession, out: Path, **kw: object) -> BuildConfig:
@@ -170,14 +170,22 @@ def test_group_by_folder_keeps_a_folder_in_one_split(tmp_path: Path) -> None:
         assert split == assign_split(f"captures/{category}", (0.34, 0.33, 0.33))
 
 
-def _write_capture(path: Path, *, when: dt.datetime | None, position: Position | None,
-                   seed: int) -> None:
+def _write_capture(
+    path: Path, *, when: dt.datetime | None, position: Position | None, seed: int
+) -> None:
     rng = np.random.default_rng(seed)
     visible = rng.integers(0, 255, size=(64, 48, 3), dtype=np.uint8)
     raw = rng.integers(9000, 11000, size=(32, 24)).astype(np.uint16)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_flir_jpeg(path, raw=raw, visible=visible, params=PARAMS, time_utc=when,
-                    tz_offset_min=0, position=position)
+    write_flir_jpeg(
+        path,
+        raw=raw,
+        visible=visible,
+        params=PARAMS,
+        time_utc=when,
+        tz_offset_min=0,
+        position=position,
+    )
 
 
 def test_bad_captures_are_rejected_with_reasons_and_the_build_completes(tmp_path: Path) -> None:
@@ -190,11 +198,16 @@ def test_bad_captures_are_rejected_with_reasons_and_the_build_completes(tmp_path
     site = Position(52.37, 9.73, 50.0)
     _write_capture(urban / "no-gps.jpg", when=START + dt.timedelta(days=5), position=None, seed=1)
     _write_capture(urban / "no-time.jpg", when=None, position=site, seed=2)
-    _write_capture(s.captures / "misc" / "uncategorised.jpg",
-                   when=START + dt.timedelta(days=5), position=site, seed=3)
+    _write_capture(
+        s.captures / "misc" / "uncategorised.jpg",
+        when=START + dt.timedelta(days=5),
+        position=site,
+        seed=3,
+    )
     # the CSV covers START .. START + 8 days: a capture 9 days later lacks its history
-    _write_capture(s.captures / "nature" / "late.jpg", when=START + dt.timedelta(days=9),
-                   position=site, seed=4)
+    _write_capture(
+        s.captures / "nature" / "late.jpg", when=START + dt.timedelta(days=9), position=site, seed=4
+    )
 
     out = tmp_path / "data"
     summary = build_dataset(_config(s, out))
@@ -212,7 +225,7 @@ def test_bad_captures_are_rejected_with_reasons_and_the_build_completes(tmp_path
     assert all(r.detail for r in summary.rejects)
     assert summary.exit_status == 7 and summary.reject_counts["unreadable"] == 2
     assert summary.total == s.n  # every good capture is in
-    rejected = [r for r in summary.rejects if r.reason == "duplicate"][0]
+    rejected = next(r for r in summary.rejects if r.reason == "duplicate")
     assert rejected.detail == f"same sha256 as captures/{good.relative_to(s.captures).as_posix()}"
     # with a default position the GPS-less capture is accepted, marked as such
     summary = build_dataset(_config(s, out, default_position=(52.0, 9.0)))
@@ -227,8 +240,7 @@ def test_weather_gap_inside_the_history_is_a_reject(tmp_path: Path) -> None:
     # a capture 7 days after START (history: hours 96..167) and a 10-hour hole at 100..109,
     # after the other captures' histories (which end by hour 98)
     late = s.captures / "nature" / "later.jpg"
-    _write_capture(late, when=START + dt.timedelta(days=7), position=Position(52.37, 9.73),
-                   seed=11)
+    _write_capture(late, when=START + dt.timedelta(days=7), position=Position(52.37, 9.73), seed=11)
     write_weather_csv(s.weather_csv, START, 24 * 8, gap=(100, 110))
     summary = build_dataset(_config(s, tmp_path / "d"))
     assert [(r.source, r.reason) for r in summary.rejects] == [
@@ -285,3 +297,28 @@ def test_config_validation() -> None:
         BuildConfig(**base, split=(0.5, 0.5, 0.5))  # type: ignore[arg-type]
     cfg = BuildConfig(**base, weather="csv:w.csv", default_position=(1, 2))  # type: ignore[arg-type]
     assert BuildConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_one_weather_batch_then_a_rebuild_makes_no_request(tmp_path: Path) -> None:
+    from _openmeteo_server import ArchiveState, archive_server
+
+    s = write_tiny_flir_session(tmp_path / "s", n_per_category=2, seed=12)
+    with archive_server(ArchiveState()) as server:
+        cfg = _config(s, tmp_path / "d", weather="open-meteo", open_meteo_url=server.url)
+        first = build_dataset(cfg)
+        # six captures within a few hours at one site: one grid cell, one span, one request
+        assert first.weather_requests == server.n_requests == 1
+        assert first.total == s.n
+        again = build_dataset(cfg)
+        assert again.weather_requests == 0 and server.n_requests == 1
+        assert again.shards_built == 0
+        # a new output folder with the same store fetches nothing either
+        other = build_dataset(
+            _config(
+                s, tmp_path / "d2", weather="open-meteo", open_meteo_url=server.url, offline=True
+            )
+        )
+        assert other.weather_requests == 0 and server.n_requests == 1
+    assert manifest_checksums(tmp_path / "d") == manifest_checksums(tmp_path / "d2")
+    meta = open_dataset(tmp_path / "d").meta
+    assert (meta["weather_provider"] == "open-meteo").all()

@@ -20,8 +20,15 @@ from sedift_data.radiometry import RadiometricParams, temp_c_to_raw
 from sedift_data.rig import Camera, Rig, write_rig
 
 PARAMS = RadiometricParams(
-    planck_r1=17096.45, planck_r2=0.046, planck_b=1428.0, planck_f=1.0, planck_o=-341.0,
-    emissivity=0.95, object_distance_m=5.0, reflected_temp_c=20.0, atmospheric_temp_c=20.0,
+    planck_r1=17096.45,
+    planck_r2=0.046,
+    planck_b=1428.0,
+    planck_f=1.0,
+    planck_o=-341.0,
+    emissivity=0.95,
+    object_distance_m=5.0,
+    reflected_temp_c=20.0,
+    atmospheric_temp_c=20.0,
     relative_humidity=0.5,
 )
 START = dt.datetime(2024, 3, 4, 9, 0, tzinfo=dt.UTC)
@@ -61,7 +68,9 @@ def _images(rng: np.random.Generator, rgb_wh: tuple[int, int], th_wh: tuple[int,
     return visible, raw
 
 
-def write_weather_csv(path: Path, start: dt.datetime, hours: int, *, gap: tuple[int, int] | None = None) -> Path:
+def write_weather_csv(
+    path: Path, start: dt.datetime, hours: int, *, gap: tuple[int, int] | None = None
+) -> Path:
     lines = ["time_utc,temp_c"]
     for i in range(hours):
         t = start + dt.timedelta(hours=i)
@@ -105,7 +114,11 @@ def write_tiny_flir_session(
 
 
 def write_tiny_paired_session(
-    root: Path, *, n: int = 6, rgb_wh: tuple[int, int] = (64, 48), th_wh: tuple[int, int] = (32, 24),
+    root: Path,
+    *,
+    n: int = 6,
+    rgb_wh: tuple[int, int] = (64, 48),
+    th_wh: tuple[int, int] = (32, 24),
     seed: int = 1,
 ) -> TinySession:
     """A paired-layout folder (landscape, 16-bit counts) under captures/nature/walk."""
@@ -115,8 +128,18 @@ def write_tiny_paired_session(
     folder = root / "captures" / "nature" / "walk"
     (folder / "rgb").mkdir(parents=True)
     (folder / "thermal").mkdir()
-    fields = ["planck_r1", "planck_r2", "planck_b", "planck_f", "planck_o", "emissivity",
-              "object_distance_m", "reflected_temp_c", "atmospheric_temp_c", "relative_humidity"]
+    fields = [
+        "planck_r1",
+        "planck_r2",
+        "planck_b",
+        "planck_f",
+        "planck_o",
+        "emissivity",
+        "object_distance_m",
+        "reflected_temp_c",
+        "atmospheric_temp_c",
+        "relative_humidity",
+    ]
     rows = ["name,time_utc,lat,lon,alt_m," + ",".join(fields)]
     for i in range(n):
         visible, raw = _images(rng, rgb_wh, th_wh)
@@ -129,7 +152,9 @@ def write_tiny_paired_session(
     (folder / "pairs.csv").write_text("\n".join(rows) + "\n")
     rig_path = write_rig(tiny_rig(rgb_wh, th_wh), root / "rig.json")
     csv = write_weather_csv(root / "weather.csv", START, 24 * 8)
-    return TinySession(root=root, captures=root / "captures", rig=Path(rig_path), weather_csv=csv, n=n)
+    return TinySession(
+        root=root, captures=root / "captures", rig=Path(rig_path), weather_csv=csv, n=n
+    )
 
 
 def manifest_checksums(data: Path) -> dict[str, tuple[int, str]]:

@@ -19,11 +19,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
-from sedift_data.build.pipeline import BuildConfig, build_dataset
-from sedift_data.errors import SediftError
-from sedift_data.shards.dataset import open_dataset
-from sedift_data.shards.reader import read_shard_info
 from test_build_fixtures import (
     OUT_HW,
     TinySession,
@@ -31,6 +26,11 @@ from test_build_fixtures import (
     write_tiny_flir_session,
     write_tiny_paired_session,
 )
+
+from sedift_data.build.pipeline import BuildConfig, build_dataset
+from sedift_data.errors import SediftError
+from sedift_data.shards.dataset import open_dataset
+from sedift_data.shards.reader import read_shard_info
 
 _RUN = (
     "import json, sys\n"

@@ -54,7 +54,9 @@ def _pixels(w: int, h: int) -> np.ndarray:
 
 def _normalized(xy: np.ndarray, cam: Any) -> np.ndarray:
     pts = cv2.undistortPoints(
-        xy.reshape(-1, 1, 2), np.asarray(cam.K), np.asarray(cam.dist),
+        xy.reshape(-1, 1, 2),
+        np.asarray(cam.K),
+        np.asarray(cam.dist),
         criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12),
     )
     return pts.reshape(-1, 2)
@@ -191,19 +193,30 @@ def test_parallax_bound_matches_the_papers_formula() -> None:
     t_x, z = 0.01, 2.5
     rig = _rig(t=(t_x, 0.0, 0.0))
     maps = compute_maps(
-        rig, rgb_size_wh=rig.rgb.size_wh, thermal_size_wh=rig.thermal.size_wh,
-        out_hw=(120, 160), min_depth_m=z,
+        rig,
+        rgb_size_wh=rig.rgb.size_wh,
+        thermal_size_wh=rig.thermal.size_wh,
+        out_hw=(120, 160),
+        min_depth_m=z,
     )
     assert maps.parallax_px == pytest.approx(maps.out_K[0, 0] * t_x / z, rel=1e-6)
     # a plane at the minimum depth halves nothing at Z = z but leaves the infinity end
     on_plane = compute_maps(
-        rig, rgb_size_wh=rig.rgb.size_wh, thermal_size_wh=rig.thermal.size_wh,
-        out_hw=(120, 160), min_depth_m=z, plane_depth_m=z,
+        rig,
+        rgb_size_wh=rig.rgb.size_wh,
+        thermal_size_wh=rig.thermal.size_wh,
+        out_hw=(120, 160),
+        min_depth_m=z,
+        plane_depth_m=z,
     )
     assert on_plane.parallax_px == pytest.approx(maps.parallax_px, rel=1e-6)
     on_plane_far = compute_maps(
-        rig, rgb_size_wh=rig.rgb.size_wh, thermal_size_wh=rig.thermal.size_wh,
-        out_hw=(120, 160), min_depth_m=z, plane_depth_m=2 * z,
+        rig,
+        rgb_size_wh=rig.rgb.size_wh,
+        thermal_size_wh=rig.thermal.size_wh,
+        out_hw=(120, 160),
+        min_depth_m=z,
+        plane_depth_m=2 * z,
     )
     assert on_plane_far.parallax_px == pytest.approx(maps.parallax_px / 2, rel=1e-6)
 
@@ -219,8 +232,11 @@ def test_parallax_bound_agrees_with_the_rig_helper(t: tuple[float, float, float]
 
     rig = _rig(R=_rot(0.4, -0.3, 0.2), t=t)
     maps = compute_maps(
-        rig, rgb_size_wh=rig.rgb.size_wh, thermal_size_wh=rig.thermal.size_wh,
-        out_hw=(120, 160), min_depth_m=2.5,
+        rig,
+        rgb_size_wh=rig.rgb.size_wh,
+        thermal_size_wh=rig.thermal.size_wh,
+        out_hw=(120, 160),
+        min_depth_m=2.5,
     )
     helper = parallax_bound_px(rig, 2.5, out_size_wh=(160, 120), step_px=4)
     assert maps.parallax_px == pytest.approx(helper, rel=0.03)
@@ -246,8 +262,9 @@ def test_rotation_direction_is_counter_clockwise() -> None:
 
 def test_landscape_storage_is_not_rotated_and_sizes_follow_the_data() -> None:
     """Paired layout at native sizes: 1440x1080 visible, 160x120 thermal, both landscape."""
-    rig = _rig(rgb_wh=(1440, 1080), th_wh=(160, 120), R=_rot(0.4, 0.3, 0.1),
-               dist_th=(-0.2, 0.05, 0, 0, 0))
+    rig = _rig(
+        rgb_wh=(1440, 1080), th_wh=(160, 120), R=_rot(0.4, 0.3, 0.1), dist_th=(-0.2, 0.05, 0, 0, 0)
+    )
     visible, temp = _render(rig, depth_m=None)
     pair = register_capture(_capture(visible, temp), rig)  # default out_hw (480, 640)
     assert pair.rotation == "none"
@@ -280,7 +297,22 @@ def test_size_of_another_aspect_ratio_is_a_clear_error() -> None:
 
 def test_missing_visible_image_is_a_clear_error() -> None:
     rig = _rig()
-    cap = _FakeCapture(visible=None, temp_c=np.zeros((160, 120), np.float32),  # type: ignore[arg-type]
-                       raw=np.zeros((160, 120), np.uint16))
+    cap = _FakeCapture(
+        visible=None,
+        temp_c=np.zeros((160, 120), np.float32),  # type: ignore[arg-type]
+        raw=np.zeros((160, 120), np.uint16),
+    )
     with pytest.raises(CaptureFormatError, match="no visible image"):
         register_capture(cap, rig, out_hw=(120, 160))
+
+
+def test_projection_matches_opencv() -> None:
+    from sedift_data.registration import _project
+
+    rng = np.random.default_rng(0)
+    pts = np.column_stack([rng.uniform(-0.6, 0.6, (500, 2)), rng.uniform(0.5, 3, 500)])
+    pts[:, :2] *= pts[:, 2:3]
+    K = np.array([[400.0, 0.0, 160.0], [0, 410.0, 120.0], [0, 0, 1]])
+    dist = np.array([-0.2, 0.05, 0.001, -0.002, 0.01])
+    ref, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, dist)
+    assert np.allclose(_project(pts, K, dist), ref.reshape(-1, 2), atol=1e-9)
