@@ -429,6 +429,7 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
     header = ["Feature", "Network", "Direction", "Images", "Matches", "Correct", "Correct %"]
     body = []
     for f in feats:
+        baseline_done: set[str] = set()  # one "no prediction" row per direction
         for label, per in rows:
             for d, r in per.items():
                 for method, name in (("no_prediction", f"*{NO_PREDICTION}*"),
@@ -436,6 +437,10 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                     res = r.matching.get(f, {}).get(method)
                     if res is None or res.unavailable:
                         continue
+                    if method == "no_prediction":
+                        if d in baseline_done:
+                            continue
+                        baseline_done.add(d)
                     share = 100.0 * res.n_correct / res.n_matches if res.n_matches else None
                     body.append([_FEATURE_TITLES[f], name, _DIRECTION_TITLES[d],
                                  str(res.n_images), str(res.n_matches), str(res.n_correct),
