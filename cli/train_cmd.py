@@ -69,20 +69,34 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
     help="Stop after this many epochs without a better validation L1 (0 = never stop early).",
 )
 @click.option(
-    "--batch-size", type=int, default=4, show_default=True,
+    "--batch-size",
+    type=int,
+    default=4,
+    show_default=True,
     help="Samples per optimiser step (per process under torchrun).",
 )
 @click.option(
-    "--lr", type=float, default=1e-4, show_default=True,
+    "--lr",
+    type=float,
+    default=1e-4,
+    show_default=True,
     help="Adam learning rate (the paper's 1e-4; small --width networks learn faster at 1e-3).",
 )
 @click.option(
-    "--weight-decay", type=float, default=1e-5, show_default=True,
+    "--weight-decay",
+    type=float,
+    default=1e-5,
+    show_default=True,
     help="L2 regularisation coefficient.",
 )
-@click.option("--alpha", type=float, default=100.0, show_default=True, help="Weight of the L1 term.")
 @click.option(
-    "--beta", type=float, default=1.0, show_default=True,
+    "--alpha", type=float, default=100.0, show_default=True, help="Weight of the L1 term."
+)
+@click.option(
+    "--beta",
+    type=float,
+    default=1.0,
+    show_default=True,
     help="Weight of the cGAN term (with --loss l1+cgan).",
 )
 @click.option(
@@ -93,16 +107,25 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
     help="Down-scale samples to HxW (e.g. 96x128 or 240x320) for CPU runs [default: as stored].",
 )
 @click.option(
-    "--width", type=float, default=1.0, show_default=True,
+    "--width",
+    type=float,
+    default=1.0,
+    show_default=True,
     help="Channel multiplier: 1.0 is the paper's network (42.8 M parameters), 0.125 a "
     "CPU-friendly one.",
 )
 @click.option(
-    "--dropout", type=float, default=0.1, show_default=True,
+    "--dropout",
+    type=float,
+    default=0.1,
+    show_default=True,
     help="Dropout on the coding and after each decoder stage.",
 )
 @click.option(
-    "--skip-dropout", type=float, default=0.5, show_default=True,
+    "--skip-dropout",
+    type=float,
+    default=0.5,
+    show_default=True,
     help="Dropout on the skip connections (the paper: much higher than elsewhere).",
 )
 @click.option(
@@ -114,8 +137,18 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
 )
 @click.option("--no-augment", is_flag=True, help="Train without rotation/shift/scale/flip.")
 @click.option(
-    "--workers", type=int, default=0, show_default=True,
+    "--workers",
+    type=int,
+    default=0,
+    show_default=True,
     help="DataLoader worker processes (0 = load in the training process).",
+)
+@click.option(
+    "--threads",
+    type=int,
+    default=0,
+    show_default=True,
+    help="Torch CPU threads (0 = torch's default, all cores; 1 is often faster on a busy machine).",
 )
 @click.option(
     "--cache/--no-cache",
@@ -123,7 +156,9 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
     help="Keep decoded, down-scaled samples in memory [default: when they fit in 512 MiB].",
 )
 @click.option(
-    "--device", default="auto", show_default=True,
+    "--device",
+    default="auto",
+    show_default=True,
     help="Torch device: auto (CUDA if available), cpu, cuda or cuda:N.",
 )
 @click.option("--amp", is_flag=True, help="Mixed precision (float16) on CUDA.")
@@ -136,7 +171,9 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
     "nothing is downloaded).",
 )
 @click.option(
-    "--val-split", default="val", show_default=True,
+    "--val-split",
+    default="val",
+    show_default=True,
     help="Split to validate and early-stop on (train is used when it is empty).",
 )
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")

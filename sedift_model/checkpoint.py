@@ -99,8 +99,7 @@ def read_checkpoint(
         )
     if data.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(
-            f"checkpoint version {data.get('version')!r}, this sedift reads "
-            f"{CHECKPOINT_VERSION}",
+            f"checkpoint version {data.get('version')!r}, this sedift reads {CHECKPOINT_VERSION}",
             path=path,
         )
     missing = [key for key in _REQUIRED if key not in data]

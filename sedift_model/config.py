@@ -135,6 +135,8 @@ class TrainConfig:
             gray levels for RGB); None = the direction's default, -20..60 °C or 0..255.
         augment: Random joint rotation/shift/scale/flip of training samples.
         workers: DataLoader worker processes (0 = load in the training process).
+        threads: Torch CPU threads for this process (``torch.set_num_threads``); 0 keeps
+            torch's default (all cores). On a busy machine 1 can be many times faster.
         cache: Keep decoded, down-scaled samples in memory (True/False); None = only when
             they fit in 512 MiB.
         device: ``"auto"`` (CUDA if available), ``"cpu"``, ``"cuda"`` or ``"cuda:N"``.
@@ -165,6 +167,7 @@ class TrainConfig:
     target_range: tuple[float, float] | None = None
     augment: bool = True
     workers: int = 0
+    threads: int = 0
     cache: bool | None = None
     device: str = "auto"
     amp: bool = False
@@ -198,7 +201,7 @@ class TrainConfig:
         for name in ("epochs", "batch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("patience", "workers", "norm_samples"):
+        for name in ("patience", "workers", "threads", "norm_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("lr", "weight_decay", "alpha", "beta"):
@@ -213,7 +216,7 @@ class TrainConfig:
         if not (self.device in ("auto", "cpu", "cuda") or self.device.startswith("cuda:")):
             raise ValueError(f"device must be auto, cpu, cuda or cuda:N, got {self.device!r}")
         if self.vgg16 is not None and self.width != 1.0:
-            raise ValueError(f"vgg16 weights need width 1.0 (the paper's network), got {self.width}")
+            raise ValueError(f"vgg16 weights need width 1.0 (the paper's net), got {self.width}")
         if not self.val_split:
             raise ValueError("val_split must name a split, e.g. 'val'")
 

@@ -238,9 +238,7 @@ class SediftUNet(nn.Module):
             ValueError: If the shapes do not match, or the augmented network gets no vector.
         """
         if x.ndim != 4 or x.shape[1] != self.in_channels:
-            raise ValueError(
-                f"x must be (B, {self.in_channels}, H, W), got {tuple(x.shape)}"
-            )
+            raise ValueError(f"x must be (B, {self.in_channels}, H, W), got {tuple(x.shape)}")
         height, width = x.shape[-2:]
         pad_h = -height % SIZE_MULTIPLE
         pad_w = -width % SIZE_MULTIPLE
@@ -259,8 +257,7 @@ class SediftUNet(nn.Module):
                 raise ValueError("the augmented network needs the global vector (weather)")
             if weather.shape != (x.shape[0], self.global_dim):
                 raise ValueError(
-                    f"weather must be ({x.shape[0]}, {self.global_dim}), got "
-                    f"{tuple(weather.shape)}"
+                    f"weather must be ({x.shape[0]}, {self.global_dim}), got {tuple(weather.shape)}"
                 )
             tiled = weather.to(x.dtype)[:, :, None, None].expand(-1, -1, *x.shape[-2:])
             x = self.fusion(torch.cat([x, tiled], dim=1))

@@ -192,6 +192,8 @@ class _Trainer:
     def __init__(self, config: TrainConfig, *, progress: bool) -> None:
         self.config = config
         self.progress = progress
+        if config.threads > 0:
+            torch.set_num_threads(config.threads)
         self.device = _resolve_device(config.device)
         self.dist = _setup_distributed(self.device)
         if self.device == "cuda" and self.dist.world_size > 1:
@@ -241,7 +243,11 @@ class _Trainer:
                 n_samples=cfg.norm_samples,
             )
         self.train_set = SediftDataset(
-            train_view, self.norm, size=cfg.size, augment=cfg.augment, seed=cfg.seed,
+            train_view,
+            self.norm,
+            size=cfg.size,
+            augment=cfg.augment,
+            seed=cfg.seed,
             cache=cfg.cache,
         )
         self.val_set = SediftDataset(val_view, self.norm, size=cfg.size, cache=cfg.cache)
@@ -253,12 +259,18 @@ class _Trainer:
             world_size=self.dist.world_size,
         )
         self.train_loader = _loader(
-            self.train_set, self.sampler, batch_size=cfg.batch_size, workers=cfg.workers,
+            self.train_set,
+            self.sampler,
+            batch_size=cfg.batch_size,
+            workers=cfg.workers,
             seed=cfg.seed,
         )
         val_indices = list(range(self.dist.rank, len(self.val_set), self.dist.world_size))
         self.val_loader = _loader(
-            self.val_set, val_indices, batch_size=cfg.batch_size, workers=cfg.workers,
+            self.val_set,
+            val_indices,
+            batch_size=cfg.batch_size,
+            workers=cfg.workers,
             seed=cfg.seed,
         )
 
@@ -414,7 +426,9 @@ class _Trainer:
             l1, n_valid = per_image_masked_l1(
                 pred.float(), batch["target"].to(self.device), batch["mask"].to(self.device)
             )
-            for value, n, category in zip(l1.tolist(), n_valid.tolist(), batch["category"]):
+            for value, n, category in zip(
+                l1.tolist(), n_valid.tolist(), batch["category"], strict=True
+            ):
                 if n > 0:  # an image without valid pixels says nothing
                     k = self.categories.index(category)
                     sums[k] += value
@@ -478,7 +492,8 @@ def _check_resume(config: TrainConfig, data: dict[str, Any], path: Path) -> None
     ]
     if changed:
         raise CheckpointError(
-            "cannot resume with a different " + "; ".join(changed)
+            "cannot resume with a different "
+            + "; ".join(changed)
             + " (start a new run with another --out)",
             path=path,
         )
@@ -583,7 +598,10 @@ def _run(trainer: _Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) -
                 on_epoch(row)
         logger.info(
             "epoch %d: train L1 %.4f, val L1 %.4f%s",
-            epoch, row["train_l1"], val_l1, " (best)" if improved else "",
+            epoch,
+            row["train_l1"],
+            val_l1,
+            " (best)" if improved else "",
         )
         if config.patience and trainer.bad_epochs >= config.patience:
             stopped_early = epoch < config.epochs

@@ -18,8 +18,14 @@ from sedift_model.config import NetworkConfig, TrainConfig
 from sedift_model.data import Normalisation
 
 NORM = Normalisation(
-    direction="rgb2thermal", target_lo=-20.0, target_hi=60.0, input_lo=0.0, input_hi=255.0,
-    input_mean=0.4, weather_mean_c=11.0, weather_std_c=7.5,
+    direction="rgb2thermal",
+    target_lo=-20.0,
+    target_hi=60.0,
+    input_lo=0.0,
+    input_hi=255.0,
+    input_mean=0.4,
+    weather_mean_c=11.0,
+    weather_std_c=7.5,
 )
 
 
@@ -123,5 +129,5 @@ def test_code_is_never_unpickled(tmp_path: pathlib.Path) -> None:
 
     path = tmp_path / "evil.pt"
     torch.save({"format": CHECKPOINT_FORMAT, "version": 1, "x": Evil()}, path)
-    with pytest.raises(CheckpointError, match="evil.pt"):
+    with pytest.raises(CheckpointError, match=r"evil\.pt"):
         read_checkpoint(path)

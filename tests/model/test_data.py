@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -18,6 +19,15 @@ from sedift_model.data import (
     _augment,
     compute_normalisation,
 )
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread() -> Iterator[None]:
+    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
@@ -48,8 +58,14 @@ def test_normalisation_statistics_are_those_of_the_training_split(
 def test_rgb2thermal_item_known_values(data_dir: pathlib.Path) -> None:
     ds = sedift_data.open_dataset(data_dir).select(split="val")
     norm = Normalisation(
-        direction="rgb2thermal", target_lo=-20.0, target_hi=60.0, input_lo=0.0,
-        input_hi=255.0, input_mean=0.5, weather_mean_c=10.0, weather_std_c=5.0,
+        direction="rgb2thermal",
+        target_lo=-20.0,
+        target_hi=60.0,
+        input_lo=0.0,
+        input_hi=255.0,
+        input_mean=0.5,
+        weather_mean_c=10.0,
+        weather_std_c=5.0,
     )
     item = SediftDataset(ds, norm)[1]
     sample = ds[1]
@@ -72,13 +88,15 @@ def test_thermal2rgb_item(data_dir: pathlib.Path) -> None:
     ds = sedift_data.open_dataset(data_dir).select(split="val")
     norm = compute_normalisation(
         sedift_data.open_dataset(data_dir).select(split="train"),
-        direction="thermal2rgb", target_range=(0.0, 255.0),
+        direction="thermal2rgb",
+        target_range=(0.0, 255.0),
     )
     item = SediftDataset(ds, norm)[0]
     sample = ds[0]
     expected_target = _gray(sample.rgb) / 127.5 - 1.0
-    np.testing.assert_allclose(item["target"][0].numpy()[sample.valid],
-                               expected_target[sample.valid], atol=1e-5)
+    np.testing.assert_allclose(
+        item["target"][0].numpy()[sample.valid], expected_target[sample.valid], atol=1e-5
+    )
     unit = np.clip((sample.thermal + 20.0) / 80.0, 0, 1)
     expected_input = np.where(sample.valid, (unit - norm.input_mean) / INPUT_SCALE, 0.0)
     np.testing.assert_allclose(item["input"][0].numpy(), expected_input, atol=1e-5)
@@ -166,7 +184,7 @@ def test_epoch_sampler_shuffles_per_epoch_and_splits_over_ranks() -> None:
         part.set_epoch(1)
         shares.append([i for i, _ in part])
     assert [len(s) for s in shares] == [4, 4, 4]  # padded by wrapping
-    assert set(sum(shares, [])) == set(range(10))
+    assert {i for share in shares for i in share} == set(range(10))
     with pytest.raises(ValueError):
         EpochSampler(5, rank=2, world_size=2)
 

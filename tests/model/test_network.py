@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterator
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -9,8 +12,19 @@ from torch import nn
 
 from sedift_model.network import GLOBAL_DIM, SediftUNet, build_network
 
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread() -> Iterator[None]:
+    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 # The paper's text (VGG16 encoder; t-conv + conv3 decoder 512x3, 512x3, 256x3, 128x2, 64x2;
 # 1x1 head; fusion 584 -> 512) gives these; the paper's table reports 41,857,666 / 42,336,898.
+_DEFAULT_THREADS = torch.get_num_threads()
 REGULAR_PARAMS = 42_772_801
 AUGMENTED_PARAMS = 43_072_321
 
@@ -33,7 +47,7 @@ def test_counts_by_hand_match_the_layer_sequence() -> None:
         return c_in * c_out * k * k + c_out
 
     widths = [1, 64, 64, 128, 128, 256, 256, 256, 512, 512, 512, 512, 512, 512]
-    encoder = sum(conv(a, b) for a, b in zip(widths[:-1], widths[1:], strict=True))
+    encoder = sum(conv(a, b) for a, b in itertools.pairwise(widths))
     decoder, prev = 0, 512
     for width, n in [(512, 3), (512, 3), (256, 3), (128, 2), (64, 2)]:
         decoder += conv(prev, width)  # 3x3 transposed conv to the stage width
@@ -57,7 +71,11 @@ def test_layer_widths() -> None:
     assert tuple(net.fusion[0].weight.shape) == (512, 584, 1, 1)  # type: ignore[index]
     ups = [stage.up for stage in net.decoder]
     assert [tuple(u.weight.shape) for u in ups] == [
-        (512, 512, 3, 3), (512, 512, 3, 3), (512, 256, 3, 3), (256, 128, 3, 3), (128, 64, 3, 3)
+        (512, 512, 3, 3),
+        (512, 512, 3, 3),
+        (512, 256, 3, 3),
+        (256, 128, 3, 3),
+        (128, 64, 3, 3),
     ]
     assert all(u.stride == (2, 2) and u.output_padding == (1, 1) for u in ups)
     first_convs = [stage.block.convs()[0] for stage in net.decoder]
@@ -70,6 +88,7 @@ def test_layer_widths() -> None:
 
 
 def test_forward_full_size_batch_one() -> None:
+    torch.set_num_threads(_DEFAULT_THREADS)  # one large forward: all cores help here
     torch.manual_seed(0)
     net = build_network("regular").eval()
     with torch.no_grad():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import pathlib
+from collections.abc import Iterator
 
 import pytest
 import torch
@@ -14,6 +15,16 @@ from sedift_data.testing import write_tiny_dataset
 from sedift_model.checkpoint import load_checkpoint, read_checkpoint
 from sedift_model.config import TrainConfig, parse_size
 from sedift_model.train import train
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread() -> Iterator[None]:
+    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
 
 # tiny and fast: 32x32 samples, width 1/16 (about 170 k parameters)
 FAST = {"width": 1 / 16, "size": (32, 32), "batch_size": 3, "lr": 1e-3}
@@ -42,21 +53,33 @@ def test_run_writes_its_files(data_dir: pathlib.Path, tmp_path: pathlib.Path) ->
     with open(run / "metrics.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [int(r["epoch"]) for r in rows] == [1, 2]
-    for column in ("train_loss", "train_l1", "val_l1", "val_l1_c", "val_l1_urban",
-                   "val_l1_nature", "val_l1_object", "improved"):
+    for column in (
+        "train_loss",
+        "train_l1",
+        "val_l1",
+        "val_l1_c",
+        "val_l1_urban",
+        "val_l1_nature",
+        "val_l1_object",
+        "improved",
+    ):
         assert column in rows[0], column
     assert float(rows[0]["val_l1_c"]) == pytest.approx(40.0 * float(rows[0]["val_l1"]), rel=1e-6)
     doc = json.loads((run / "config.json").read_text())
     assert doc["config"]["arch"] == "augmented" and doc["world_size"] == 1
     assert doc["normalisation"]["target_lo"] == -20.0
     assert (run / "loss_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    net, info = load_checkpoint(run / "best.pt")
+    _net, info = load_checkpoint(run / "best.pt")
     assert info.epoch == result.best_epoch and info.arch == "augmented"
     assert info.size == (32, 32)
     last = read_checkpoint(run / "last.pt")
     assert last["epoch"] == 2 and "optimizer" in last and last["rng"]["torch"] is not None
     assert sorted(p.name for p in run.iterdir()) == [
-        "best.pt", "config.json", "last.pt", "loss_curve.png", "metrics.csv"
+        "best.pt",
+        "config.json",
+        "last.pt",
+        "loss_curve.png",
+        "metrics.csv",
     ]
 
 
@@ -89,8 +112,7 @@ def test_existing_run_is_not_overwritten_and_resume_checks_the_config(
 
 def test_early_stopping(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
     # lr 0: the weights never change, so validation never improves after epoch 1
-    result = train(_config(data_dir, tmp_path / "r", epochs=10, patience=2, lr=0.0),
-                   progress=False)
+    result = train(_config(data_dir, tmp_path / "r", epochs=10, patience=2, lr=0.0), progress=False)
     assert result.stopped_early
     assert result.epochs == 3 and result.best_epoch == 1
     assert [r["improved"] for r in result.history] == [1, 0, 0]
@@ -100,8 +122,7 @@ def test_l1_cgan_trains_the_discriminator(data_dir: pathlib.Path, tmp_path: path
     result = train(_config(data_dir, tmp_path / "gan", epochs=1, loss="l1+cgan"), progress=False)
     row = result.history[0]
     assert row["train_gan_d"] > 0 and row["train_gan_g"] > 0
-    assert row["train_loss"] == pytest.approx(100 * row["train_l1"] + row["train_gan_g"],
-                                              rel=1e-5)
+    assert row["train_loss"] == pytest.approx(100 * row["train_l1"] + row["train_gan_g"], rel=1e-5)
     last = read_checkpoint(tmp_path / "gan" / "last.pt")
     assert last["discriminator"] is not None and last["disc_optimizer"] is not None
 
@@ -113,16 +134,28 @@ def test_empty_validation_split_falls_back_to_train(tmp_path: pathlib.Path) -> N
     assert result.best_val_l1 is not None
 
 
+@pytest.mark.slow
 def test_validation_l1_falls_for_the_augmented_network(tmp_path: pathlib.Path) -> None:
-    # the tiny dataset's thermal target depends on the weather: the augmented network learns it
-    data = write_tiny_dataset(tmp_path / "data", n_per_split=(12, 4, 0), size_hw=(32, 48))
-    result = train(
-        TrainConfig(data=data, out=tmp_path / "r", arch="augmented", width=1 / 8,
-                    batch_size=4, lr=2e-3, epochs=8, seed=0),
-        progress=False,
-    )
-    val = [r["val_l1"] for r in result.history]
-    assert min(val[-3:]) < 0.8 * val[0], val
+    # the tiny dataset's thermal target depends on the weather: the augmented network learns
+    # it (a fast version of this runs through the CLI in tests/cli/test_train_cmd.py)
+    for seed in range(4):
+        data = write_tiny_dataset(
+            tmp_path / f"data{seed}", n_per_split=(16, 4, 0), size_hw=(32, 48), seed=seed
+        )
+        result = train(
+            TrainConfig(
+                data=data,
+                out=tmp_path / f"r{seed}",
+                arch="augmented",
+                width=1 / 8,
+                batch_size=2,
+                lr=1e-3,
+                epochs=12,
+            ),
+            progress=False,
+        )
+        val = [r["val_l1"] for r in result.history]
+        assert result.best_val_l1 == min(val) < 0.8 * val[0], (seed, val)
 
 
 def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
@@ -130,9 +163,16 @@ def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
     assert cfg.target_range == (0.0, 255.0)
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
     assert parse_size("96x128") == (96, 128)
-    for bad in ({"epochs": 0}, {"lr": -1.0}, {"arch": "huge"}, {"direction": "x2y"},
-                {"target_range": (5.0, 5.0)}, {"device": "tpu"}, {"skip_dropout": 1.0},
-                {"width": 0.5, "vgg16": "vgg.pth"}):
+    for bad in (
+        {"epochs": 0},
+        {"lr": -1.0},
+        {"arch": "huge"},
+        {"direction": "x2y"},
+        {"target_range": (5.0, 5.0)},
+        {"device": "tpu"},
+        {"skip_dropout": 1.0},
+        {"width": 0.5, "vgg16": "vgg.pth"},
+    ):
         with pytest.raises(ValueError):
             TrainConfig(data=tmp_path, out=tmp_path, **bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="HxW"):
