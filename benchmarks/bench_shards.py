@@ -3,14 +3,15 @@
 Run by hand (never from the test suite)::
 
     .venv/bin/python benchmarks/bench_shards.py            # 32 samples of 480x640 per option
-    .venv/bin/python benchmarks/bench_shards.py --n 64 --keep /tmp/bench
+    .venv/bin/python benchmarks/bench_shards.py --n 64 --repeat 5 --only lzf "gzip 1"
 
 For each filter option it writes one shard of N realistic 480x640 samples through the real
 ``ShardWriter`` (meta table and fsync included), reads N samples in random order through the
 real reader (a fresh ``open_shards``, after one warm-up pass), and writes the same shard again
 in two fresh processes to see whether the bytes repeat (a resumed build, whose shards come
 from other worker processes, reproduces the checksums of an uninterrupted one only when they
-do). Prints a Markdown table.
+do). Prints a Markdown table: wall-clock speeds (best of ``--repeat``) and the CPU time of the
+benchmarking process per sample, which other jobs on a shared machine disturb much less.
 
 The samples imitate build-dataset output: RGB with smooth texture, edges and sensor noise;
 thermal resampled from a 120x160 sensor image (bilinear, so the floats are interpolated, as after
@@ -100,35 +101,39 @@ def realistic_sample(rng: np.random.Generator, index: int, h: int = 480, w: int 
     }
 
 
-def _write(path: pathlib.Path, samples: list[dict], compression: dict) -> float:
+def _write(path: pathlib.Path, samples: list[dict], compression: dict) -> tuple[float, float]:
+    """Write one shard; return (wall seconds, CPU seconds of this process)."""
     from sedift_data.shards.writer import ShardWriter
     from sedift_data.testing import tiny_rig_dict
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with ShardWriter(path, rig_json=tiny_rig_dict((480, 640)), split="train", category="urban",
                      height=480, width=640, compression=compression) as writer:
         for sample in samples:
             writer.add(**sample)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
-def _read(path: pathlib.Path, n: int, rng: np.random.Generator) -> float:
+def _read(path: pathlib.Path, n: int, rng: np.random.Generator) -> tuple[float, float]:
+    """Read every sample in random order; return (wall seconds, CPU seconds)."""
     from sedift_data.shards.reader import open_shards
 
     order = rng.permutation(n)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     ds = open_shards([path])
     total = 0
     for i in order:
         total += ds[int(i)].raw.size
     ds.close()
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=32, help="samples per shard (default 32)")
     parser.add_argument("--keep", type=pathlib.Path, help="write the shards here (kept)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="time each write and read this many times, report the best")
     parser.add_argument("--only", nargs="*", help="option names to run (default all)")
     parser.add_argument("--rewrite", nargs=2, metavar=("OPTION", "PATH"),
                         help=argparse.SUPPRESS)  # internal: the fresh-process write
@@ -158,10 +163,11 @@ def main() -> None:
                              seed=len(path))
         _write(pathlib.Path(path), samples, filters)
         return
-    print(f"{args.n} samples of 480x640 per shard; one image per chunk; single process\n")
-    print("| compression | MB/sample | write samples/s | random read samples/s "
-          "| same bytes twice |")
-    print("|---|---|---|---|---|")
+    print(f"{args.n} samples of 480x640 per shard; one image per chunk; single process; "
+          f"best of {args.repeat}\n")
+    print("| compression | MB/sample | write samples/s | write CPU ms/sample "
+          "| random read samples/s | read CPU ms/sample | same bytes in fresh processes |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         root = args.keep or pathlib.Path(tmp)
         for name, filters in OPTIONS.items():
@@ -172,9 +178,13 @@ def main() -> None:
             slug = slug.replace(",", "_")
             first = root / slug / "a" / "urban-00000.h5"
             second = root / slug / "b" / "urban-00000.h5"
-            t_write = _write(first, samples, filters)
+            # best of --repeat: on a shared machine the minimum is the least disturbed run
+            writes = [_write(first, samples, filters) for _ in range(args.repeat)]
             _read(first, args.n, np.random.default_rng(1))  # warm the page cache
-            t_read = _read(first, args.n, np.random.default_rng(2))
+            reads = [_read(first, args.n, np.random.default_rng(2 + k))
+                     for k in range(args.repeat)]
+            t_write, c_write = min(w for w, _ in writes), min(c for _, c in writes)
+            t_read, c_read = min(r for r, _ in reads), min(c for _, c in reads)
             same = True
             for k in range(2):
                 subprocess.run([sys.executable, __file__, "--n", str(args.n), "--rewrite",
@@ -183,7 +193,8 @@ def main() -> None:
             mb = first.stat().st_size / 1e6 / args.n
             chosen = " (schema)" if filters == {**_schema.COMPRESSION} else ""
             print(f"| {name}{chosen} | {mb:.2f} | {args.n / t_write:.0f} | "
-                  f"{args.n / t_read:.0f} | {'yes' if same else 'NO'} |", flush=True)
+                  f"{1000 * c_write / args.n:.1f} | {args.n / t_read:.0f} | "
+                  f"{1000 * c_read / args.n:.1f} | {'yes' if same else 'NO'} |", flush=True)
 
 
 if __name__ == "__main__":

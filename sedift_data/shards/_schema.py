@@ -89,9 +89,10 @@ CATEGORIES = ("urban", "nature", "object")
 # the figures): gzip level 1 with byte-shuffle on the 16-bit raw counts and the float32
 # temperatures is the smallest option measured (~1.8 MB/sample at 480x640, 60 % of raw size)
 # and byte-reproducible by construction (zlib is deterministic), which a resumable build needs
-# to reproduce the checksums of an uninterrupted one. lzf writes about twice as fast but is
-# ~35 % larger, readable by h5py only, and h5py's liblzf leaves its hash table uninitialised
-# (INIT_HTAB 0), so identical bytes are not guaranteed. Higher gzip levels cost time for ~1 %.
+# to reproduce the checksums of an uninterrupted one. lzf needs about half the CPU (write 23 vs
+# 51 ms/sample, read 8 vs 16 ms) but is 35-45 % larger, readable by h5py only, and h5py's liblzf
+# leaves its hash table uninitialised (INIT_HTAB 0), so identical bytes are not guaranteed.
+# gzip 4 doubles the write time for no gain on this data.
 COMPRESSION: dict[str, dict[str, Any]] = {
     "rgb": {"compression": "gzip", "compression_opts": 1},
     "thermal": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
