@@ -24,7 +24,7 @@ def verify(data: pathlib.Path, no_checksums: bool) -> None:
     """
     from sedift_data.shards.verify import verify_dataset
 
-    report = verify_dataset(data, checksums=not no_checksums)
+    report = verify_dataset(data, checksums=not no_checksums, show_progress=True)
     click.echo(report.to_text())
     if not report.ok:
         raise click.exceptions.Exit(1)

@@ -109,6 +109,7 @@ def verify_dataset(
     *,
     checksums: bool = True,
     progress: Callable[[str], None] | None = None,
+    show_progress: bool = False,
 ) -> VerifyReport:
     """Check a dataset folder against its manifest; see the module docstring for the checks.
 
@@ -116,6 +117,8 @@ def verify_dataset(
         data_dir: The dataset folder (holding ``manifest.json``).
         checksums: Compute every shard's SHA-256 (reads every byte; ``False`` checks sizes only).
         progress: Called with each shard's relative path before it is checked.
+        show_progress: Show a tqdm progress bar over the shards on stderr (when it is a
+            terminal).
 
     Returns:
         The report; ``report.ok`` is False when any problem was found.
@@ -147,7 +150,10 @@ def verify_dataset(
 
     checked = samples = 0
     seen_sha: dict[str, str] = {}
-    for entry in entries:
+    from tqdm import tqdm
+
+    bar = tqdm(entries, desc="verify", unit="shard", disable=None if show_progress else True)
+    for entry in bar:
         if progress is not None:
             progress(entry.path)
         n = _check_shard(root, entry, manifest, checksums, add, seen_sha)

@@ -131,3 +131,10 @@ def test_shard_moved_to_another_split_folder(data: pathlib.Path) -> None:
 def test_not_a_folder(tmp_path: pathlib.Path) -> None:
     with pytest.raises(InputNotFoundError):
         verify_dataset(tmp_path / "nope")
+
+
+def test_progress_callback_sees_every_listed_shard(data: pathlib.Path) -> None:
+    seen: list[str] = []
+    verify_dataset(data, checksums=False, progress=seen.append)
+    listed = [s["path"] for s in json.loads((data / "manifest.json").read_text())["shards"]]
+    assert seen == listed and len(seen) == 7
