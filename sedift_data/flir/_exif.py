@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from datetime import UTC, datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 
-from sedift_data.capture import Position
+from sedift_data.capture import Position, _offset
 
 _TYPE_SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 8, 6: 1, 7: 1, 8: 2, 9: 4, 10: 8, 11: 4, 12: 8}
 _MAX_ENTRIES = 512
@@ -231,9 +231,7 @@ def build_exif(
         if time_local.microsecond:
             sub_entries.append(_ascii(_SUBSEC_ORIGINAL, f"{time_local.microsecond // 1000:03d}"))
         if tz_offset_min is not None:
-            sign = "+" if tz_offset_min >= 0 else "-"
-            hh, mm = divmod(abs(tz_offset_min), 60)
-            sub_entries.append(_ascii(_OFFSET_TIME_ORIGINAL, f"{sign}{hh:02d}:{mm:02d}"))
+            sub_entries.append(_ascii(_OFFSET_TIME_ORIGINAL, _offset(tz_offset_min)))
     gps_entries: list[tuple[int, int, int, bytes]] = []
     if position is not None:
         gps_entries = [
@@ -266,8 +264,3 @@ def build_exif(
     tiff = b"II*\x00" + struct.pack("<I", ifd0_at) + ifd0 + b"".join(blocks)
     body = b"Exif\x00\x00" + tiff
     return b"\xff\xe1" + struct.pack(">H", len(body) + 2) + body
-
-
-def tz_of(minutes: int) -> timezone:
-    """A fixed-offset tzinfo for local minus UTC in minutes."""
-    return timezone(timedelta(minutes=minutes))

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from datetime import datetime, timedelta
+from datetime import datetime
 from pathlib import Path
 from typing import Literal
 
@@ -244,8 +244,3 @@ def write_fff(
     Takes the keyword arguments of :func:`build_fff`.
     """
     return _atomic_write(Path(path), build_fff(raw=raw, params=params, **kwargs))  # type: ignore[arg-type]
-
-
-def local_time(time_utc: datetime, tz_offset_min: int) -> datetime:
-    """Naive local time for a UTC time and an offset (helper for EXIF fields)."""
-    return (time_utc + timedelta(minutes=tz_offset_min)).replace(tzinfo=None)
