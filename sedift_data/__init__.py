@@ -79,6 +79,14 @@ _LAZY: dict[str, str] = {
     "SynthConfig": "sedift_data.synth.session",
     "SynthResult": "sedift_data.synth.session",
     "synth_session": "sedift_data.synth.session",
+    # registration, dataset build
+    "RegisteredPair": "sedift_data.registration",
+    "Registrar": "sedift_data.registration",
+    "register_capture": "sedift_data.registration",
+    "BuildConfig": "sedift_data.build.config",
+    "BuildSummary": "sedift_data.build.config",
+    "build_dataset": "sedift_data.build.pipeline",
+    "assign_split": "sedift_data.build.splits",
     # rig, parallax (calibration)
     "Camera": "sedift_data.rig",
     "Rig": "sedift_data.rig",

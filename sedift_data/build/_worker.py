@@ -232,6 +232,24 @@ def _write_json_atomic(path: Path, data: Any) -> None:
         raise
 
 
+def _registration_attr(setup: _WorkerSetup) -> str:
+    """JSON text of how the shard's pairs were registered (a file attribute)."""
+    return json.dumps(
+        {
+            "output_grid": "RGB camera view, undistorted, (H, W) = out_hw",
+            "out_hw": list(setup.out_hw),
+            "homography": "infinite" if setup.plane_depth_m is None else "plane",
+            "plane_depth_m": setup.plane_depth_m,
+            "min_depth_m": setup.min_depth_m,
+            "rotation": "meta column 'rotation': 'ccw90' = np.rot90(stored, 1) (stored top "
+            "edge becomes the left edge; stored (x, y) -> (y, W_s - 1 - x)), 'none' = as stored",
+            "thermal": "bilinear, float32 degC, NaN where not valid",
+            "raw": "nearest neighbour, uint16 counts, 0 where not valid",
+        },
+        sort_keys=True,
+    )
+
+
 def _build_shard(job: _ShardJob) -> dict[str, Any]:
     """Build one shard (in a worker); return its state record (also written to disk)."""
     from sedift_data.capture import read_capture
@@ -251,7 +269,7 @@ def _build_shard(job: _ShardJob) -> dict[str, Any]:
         category=job.category,
         height=setup.out_hw[0],
         width=setup.out_hw[1],
-        attrs={"build_key": job.key},
+        attrs={"build_key": job.key, "registration": _registration_attr(setup)},
         compression=_deterministic_filters(),
     )
     writer.open()

@@ -72,9 +72,10 @@ def _check_published(out: Path, seen: dict[Path, float]) -> None:
 
 
 def _run_and_kill(
-    config: BuildConfig, *, after_shards: int | None = None, after_s: float | None = None
+    config: BuildConfig, *, after_shards: int | None = None, delay_s: float = 0.0
 ) -> bool:
-    """Run the build in a subprocess and SIGKILL its process group; True if it was killed."""
+    """Run the build in a subprocess; SIGKILL its process group ``delay_s`` after
+    ``after_shards`` shards are published (None: let it finish). True if it was killed."""
     out = Path(config.out)
     proc = subprocess.Popen(
         [sys.executable, "-c", _RUN, json.dumps(config.to_dict())],
@@ -84,18 +85,19 @@ def _run_and_kill(
     )
     seen: dict[Path, float] = {}
     start = time.monotonic()
+    armed_at: float | None = None
     killed = False
     try:
         while proc.poll() is None:
             _check_published(out, seen)
-            due = (after_shards is not None and len(seen) >= after_shards) or (
-                after_s is not None and time.monotonic() - start >= after_s
-            )
-            if due:
+            now = time.monotonic()
+            if after_shards is not None and armed_at is None and len(seen) >= after_shards:
+                armed_at = now
+            if armed_at is not None and now - armed_at >= delay_s:
                 os.killpg(proc.pid, signal.SIGKILL)
                 killed = True
                 break
-            if time.monotonic() - start > 120:
+            if now - start > 120:
                 raise AssertionError("build subprocess did not finish in 120 s")
             time.sleep(0.002)
         proc.wait(timeout=30)
@@ -103,6 +105,7 @@ def _run_and_kill(
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+        err = ""
         if proc.stderr is not None:
             err = proc.stderr.read().decode(errors="replace")
             proc.stderr.close()
@@ -151,11 +154,11 @@ def test_kill_at_random_moments_repeatedly_then_resume(
 ) -> None:
     s, reference = flir
     out = tmp_path / "data"
+    n_shards = len(reference[0])
     rng = random.Random(6)
-    kills = 0
-    for _ in range(2):
-        if _run_and_kill(_config(s, out), after_s=rng.uniform(0.2, 2.0)):
-            kills += 1
+    # (shards published, then a random delay): 0 shards hits the scan / worker start-up
+    moments = [(0, rng.uniform(0.1, 1.0)), (rng.randrange(1, n_shards), rng.uniform(0, 0.05))]
+    kills = sum(_run_and_kill(_config(s, out), after_shards=k, delay_s=d) for k, d in moments)
     assert kills >= 1
     build_dataset(_config(s, out, workers=1))  # resume to completion
     _assert_same(out, reference)
