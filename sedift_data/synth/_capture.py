@@ -39,6 +39,7 @@ F64 = npt.NDArray[np.float64]
 Layout = Literal["flir", "paired"]
 
 MIN_POINTS = 24
+_CELL_ORDER = (4, 0, 8, 2, 6, 1, 7, 3, 5)  # centre, corners, then edges
 FAR_M = 10.0
 SMOOTH_TOL_K = 0.05  # a sample point's blurred noise-free value is within this of its truth
 
@@ -155,7 +156,7 @@ def render_scene_capture(
         "depth_range_m": [round(float(finite.min()), 3), round(float(finite.max()), 3)],
         "sky_fraction": round(float(1.0 - finite.size / rgb_hits.depth.size), 4),
         "air_temp_c": round(air, 3),
-        "material_temp_c": {k: round(b + s, 3) for k, (b, s) in terms.items()},
+        "material_temp_c": {k: round(b + s, 3) for k, (b, s) in terms.items() if k != "board"},
         "points": points,
     }
     return RenderedCapture(visible=visible, thermal=thermal, truth=truth)
@@ -224,8 +225,12 @@ def render_board_view(
     noise_k: float,
     layout: Layout,
     rng: np.random.Generator,
+    index: int = 0,
 ) -> RenderedCapture:
-    """A heated-board view at 0.55-1.5 m, tilted 15-40 degrees, fully inside both images.
+    """A heated-board view at 0.5-1.6 m, tilted 15-40 degrees, fully inside both images.
+
+    The board centre of view ``index`` lies in cell ``index mod 9`` of a 3x3 grid over the
+    thermal image (in a per-session shuffled order), so views cover the whole frame.
 
     Returns:
         The capture; ``truth`` holds the board pose (``X_rgb = R_board @ X_board + t_board``),
@@ -240,12 +245,21 @@ def render_board_view(
     outline = np.array([[-pad, -pad, 0], [(cols - 1) * s + pad, -pad, 0],
                         [(cols - 1) * s + pad, (rows - 1) * s + pad, 0],
                         [-pad, (rows - 1) * s + pad, 0]])
-    ext = rig.thermal_stored.normalized_extent()
-    for _ in range(500):
-        distance = float(rng.uniform(0.6, 2.0))
+    # stratify the board centre over a 3x3 grid of the thermal image (view k -> cell k mod 9)
+    # so that a handful of views already covers the corners, where distortion shows most
+    tw, th_h = rig.thermal_stored.size_wh
+    cell = _CELL_ORDER[index % 9]
+    for attempt in range(2000):
+        jitter = 1.0 if attempt < 1500 else 0.0  # fall back to the cell centre
+        gx = (cell % 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
+        gy = (cell // 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
+        # cells at the border aim the board centre further out (it still has to fit)
+        px = np.array([[gx, gy]]) * (tw - 1, th_h - 1)
+        n = rig.thermal_stored.undistort_normalized(px)[0]
+        d_rgb = rig.R.T @ np.array([n[0], n[1], 1.0])
+        distance = float(rng.uniform(0.5, 1.6))
         tilt = math.radians(float(rng.uniform(15.0, 40.0)))
-        direction = (float(rng.uniform(ext[0], ext[1]) * 0.75),
-                     float(rng.uniform(ext[2], ext[3]) * 0.75))
+        direction = (float(d_rgb[0] / d_rgb[2]), float(d_rgb[1] / d_rgb[2]))
         scene, R_b, t_b = make_board_scene(rng, board, distance_m=distance, tilt_rad=tilt,
                                            direction=direction)
         corners = outline @ R_b.T + t_b
@@ -253,7 +267,7 @@ def render_board_view(
             continue
         if _inside(rig.rgb.project(corners), rig.rgb.size_wh, 20.0) and _inside(
                 rig.thermal_stored.project(rig.rgb_to_thermal_frame(corners)),
-                rig.thermal_stored.size_wh, 12.0):
+                rig.thermal_stored.size_wh, 4.0):
             break
     else:  # pragma: no cover - the sampler always finds a pose for this rig
         raise RuntimeError("no board pose fits both images")

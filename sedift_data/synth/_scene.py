@@ -80,7 +80,7 @@ class BoardSpec:
     """
 
     inner_corners: tuple[int, int] = (9, 6)
-    square_m: float = 0.045
+    square_m: float = 0.035
     margin_squares: float = 1.0
     heat_k: float = 3.0
     contrast_k: float = 2.5
@@ -360,8 +360,9 @@ def make_board_scene(
     d = np.array([direction[0], direction[1], 1.0])
     d /= np.linalg.norm(d)
     centre = d * distance_m
-    # board axes facing the camera, long side vertical (portrait), then tilted and spun
-    spin = float(rng.uniform(-0.35, 0.35)) + math.pi / 2 * (1 if rng.uniform() < 0.5 else -1)
+    # board axes facing the camera, long side mostly vertical (portrait), tilted and spun
+    quarter = math.pi / 2 * (1 if rng.uniform() < 0.5 else -1) if rng.uniform() < 0.7 else 0.0
+    spin = float(rng.uniform(-0.35, 0.35)) + quarter
     axis_angle = float(rng.uniform(0, 2 * math.pi))
     axis = np.array([math.cos(axis_angle), math.sin(axis_angle), 0.0])
     R_tilt = _axis_angle(axis, tilt_rad)

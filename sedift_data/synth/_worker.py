@@ -160,7 +160,7 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
     if job["kind"] == "board":
         air = BOARD_AIR_C + float(rng.normal(0.0, 0.3))
         cap = render_board_view(renderer, BoardSpec(), air_c=air, noise_k=job["noise_k"],
-                                layout=layout, rng=rng)
+                                layout=layout, rng=rng, index=job["index"])
         distance = cap.truth["distance_m"]
     else:
         scene = make_scene(job["category"], rng)
@@ -214,8 +214,8 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
         time_local=local.isoformat(),
         tz_offset_min=tz,
         position={"lat": job["lat"], "lon": job["lon"], "alt_m": job["alt_m"]},
-        emissivity=params.emissivity,
-        object_distance_m=params.object_distance_m,
+        emissivity=round(params.emissivity, 6),
+        object_distance_m=round(params.object_distance_m, 6),
         raw_range=[int(raw.min()), int(raw.max())],
         _time=t,
     )

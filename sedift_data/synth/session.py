@@ -387,7 +387,7 @@ def _truth(config: SynthConfig, tz_name: str, boards: list[dict[str, Any]],
         "weather": {"file": "weather.csv", "columns": "time_utc,temp_c"},
         "materials": {k: {"tau_h": m.tau_h, "solar_k": m.solar_k, "offset_k": m.offset_k}
                       for k, m in MATERIALS.items()},
-        "board": {**board.to_dict(), "object_points_m": board.object_points().tolist(),
+        "board": {**board.to_dict(), "object_points_m": np.round(board.object_points(), 9).tolist(),
                   "air_temp_c": BOARD_AIR_C},
         "boards": clean_boards,
         "captures": clean,
