@@ -224,17 +224,13 @@ def find_captures(folder: str | os.PathLike[str]) -> list[CaptureCandidate]:
     from sedift_data import _paired
 
     out: list[CaptureCandidate] = []
-    paired_dirs: set[Path] = set()
-    for csv_path in sorted(root.rglob(_paired.PAIRS_CSV)):
-        if _paired.is_paired_folder(csv_path.parent):
-            paired_dirs.add(csv_path.parent)
-            out.extend(_paired.list_pairs(csv_path.parent))
     for dirpath, dirnames, filenames in os.walk(root):
         d = Path(dirpath)
-        if d in paired_dirs:
-            dirnames[:] = [x for x in dirnames if x not in ("rgb", "thermal")]
         dirnames.sort()
-        for name in sorted(filenames):
+        if _paired.PAIRS_CSV in filenames and _paired.is_paired_folder(d):
+            out.extend(_paired.list_pairs(d))
+            dirnames[:] = [x for x in dirnames if x not in ("rgb", "thermal")]
+        for name in filenames:
             if name.lower().endswith(FLIR_SUFFIXES) and not name.startswith("."):
                 out.append(CaptureCandidate(path=d / name, kind="flir", name=Path(name).stem))
     out.sort(key=lambda c: str(c.path))
