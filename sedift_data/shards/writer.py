@@ -88,7 +88,9 @@ class ShardWriter:
             try:
                 json.loads(rig_json)
             except json.JSONDecodeError as err:
-                raise ShardSchemaError(f"rig_json is not JSON: {err}", path=self.final_path) from None
+                raise ShardSchemaError(
+                    f"rig_json is not JSON: {err}", path=self.final_path
+                ) from None
             self.rig_json = rig_json
         else:
             self.rig_json = json.dumps(dict(rig_json), sort_keys=True)
@@ -222,7 +224,8 @@ class ShardWriter:
         for key, expected in (("split", self.split), ("category", self.category)):
             if row[key] != expected:
                 raise ShardSchemaError(
-                    f"sample {index}: meta {key} {row[key]!r} differs from the shard's {expected!r}",
+                    f"sample {index}: meta {key} {row[key]!r} differs from the shard's "
+                    f"{expected!r}",
                     path=self.final_path,
                 )
         for name, value in arrays.items():

@@ -236,3 +236,28 @@ def test_manifest_decides_which_shards_are_read(tmp_path: pathlib.Path) -> None:
     assert len(open_dataset(data)) == 3
     manifest = json.loads((data / "manifest.json").read_text())
     assert len(manifest["shards"]) == 3
+
+
+def test_reopen_while_handles_are_open(tiny: pathlib.Path) -> None:
+    first = open_dataset(tiny)
+    first[0]  # h5py handle open (read-only) in this process
+    second = open_dataset(tiny)  # pandas reads the meta tables of the same files
+    np.testing.assert_array_equal(second[0].rgb, first[0].rgb)
+    first.close()
+    second.close()
+
+
+def test_pandas_alone_reads_meta(tiny: pathlib.Path) -> None:
+    import subprocess
+    import sys
+
+    shard = tiny / "train" / "urban-00000.h5"
+    code = (
+        "import sys, pandas as pd\n"
+        f"m = pd.read_hdf({str(shard)!r}, 'meta')\n"
+        "assert 'h5py' not in sys.modules and 'sedift_data' not in sys.modules\n"
+        "print(len(m), m['split'].iloc[0])\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["2", "train"]  # shard_size=2
