@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import multiprocessing
 import os
 import threading
@@ -260,6 +261,13 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
     labels = read_labels(config.labels) if config.labels else None
     refs = discover_captures(config.capture_dirs, labels=labels)
     n_workers = int(config.workers or os.cpu_count() or 1)
+    # never more processes than there can be tasks (scan chunks, or shards: one partial shard
+    # per split and category at most); each costs about a second of imports to start
+    most_tasks = max(
+        math.ceil(len(refs) / _SCAN_CHUNK),
+        math.ceil(len(refs) / config.shard_size) + len(SPLIT_NAMES) * len(CATEGORIES),
+    )
+    n_workers = max(1, min(n_workers, most_tasks))
     rejects: list[Reject] = []
 
     ctx = multiprocessing.get_context("spawn")

@@ -322,3 +322,48 @@ def test_one_weather_batch_then_a_rebuild_makes_no_request(tmp_path: Path) -> No
     assert manifest_checksums(tmp_path / "d") == manifest_checksums(tmp_path / "d2")
     meta = open_dataset(tmp_path / "d").meta
     assert (meta["weather_provider"] == "open-meteo").all()
+
+
+def test_rejects_found_while_building_survive_a_rerun(tmp_path: Path) -> None:
+    """A capture without a visible image passes the scan and fails in the worker."""
+    s = write_tiny_flir_session(tmp_path / "s", n_per_category=1, seed=13)
+    rng = np.random.default_rng(0)
+    write_flir_jpeg(
+        s.captures / "urban" / "thermal-only.jpg",
+        raw=rng.integers(9000, 11000, size=(32, 24)).astype(np.uint16),
+        visible=None,
+        params=PARAMS,
+        time_utc=START + dt.timedelta(days=4),
+        tz_offset_min=0,
+        position=Position(52.37, 9.73),
+    )
+    out = tmp_path / "d"
+    first = build_dataset(_config(s, out))
+    assert [(r.source, r.reason) for r in first.rejects] == [
+        ("captures/urban/thermal-only.jpg", "registration")
+    ]
+    again = build_dataset(_config(s, out))
+    assert again.shards_built == 0
+    assert again.rejects == first.rejects
+    assert read_rejects(out / "rejects.csv") == list(first.rejects)
+
+
+def test_plane_depth_is_applied_and_recorded(
+    flir_session: TinySession, built: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "plane"
+    build_dataset(_config(flir_session, out, plane_depth_m=3.0, min_depth_m=2.0))
+    plane = open_dataset(out).meta.set_index("sha256")
+    infinite = open_dataset(built).meta.set_index("sha256")
+    assert (plane["plane_depth_m"] == 3.0).all() and infinite["plane_depth_m"].isna().all()
+    assert (plane["min_depth_m"] == 2.0).all()
+    # fixture rig: t = 1 cm along x, no rotation; thermal fx = 0.8 * 24 px at 24 px wide.
+    # Plane at 3 m, points from 2 m to infinity: worst error at infinity, f_out * t / 3 m
+    f_out = 0.9 * 48 * (OUT_HW[0] / 48)  # rgb fx scaled to the stored grid (24 px wide)
+    assert plane["parallax_bound_px"].iloc[0] == pytest.approx(f_out * 0.01 / 3.0, rel=1e-3)
+    # the thermal images differ (the plane moves the sampling positions)
+    a = open_dataset(out)
+    b = open_dataset(built)
+    row_a = int(np.flatnonzero(a.meta["sha256"] == infinite.index[0])[0])
+    row_b = int(np.flatnonzero(b.meta["sha256"] == infinite.index[0])[0])
+    assert not np.allclose(a[row_a].thermal, b[row_b].thermal, equal_nan=True)
