@@ -78,9 +78,9 @@ def _range(ctx: click.Context, param: click.Parameter, value: str | None) -> Any
 @click.option(
     "--lr",
     type=float,
-    default=1e-4,
-    show_default=True,
-    help="Adam learning rate (the paper's 1e-4; small --width networks learn faster at 1e-3).",
+    default=None,
+    help="Adam learning rate [default: the paper's 1e-4 at --width 1.0, min(1e-3, 1e-4/width) "
+    "for narrower networks].",
 )
 @click.option(
     "--weight-decay",

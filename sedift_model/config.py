@@ -127,7 +127,9 @@ class TrainConfig:
         epochs: Maximum number of epochs (paper: 200).
         patience: Stop when validation L1 has not improved for this many epochs (paper: 10).
         batch_size: Samples per optimiser step (per process under DDP).
-        lr: Adam learning rate (paper: 1e-4), for the generator and the discriminator.
+        lr: Adam learning rate for the generator and the discriminator; None = the paper's
+            1e-4 at width 1.0, ``min(1e-3, 1e-4 / width)`` for narrower networks (which learn
+            far too slowly at 1e-4; measured on the tiny synthetic dataset).
         weight_decay: L2 regularisation coefficient (Adam's coupled weight decay).
         size: ``(H, W)`` to down-scale samples to (e.g. (96, 128) for CPU runs); None = as
             stored (480x640).
@@ -158,7 +160,7 @@ class TrainConfig:
     epochs: int = 200
     patience: int = 10
     batch_size: int = 4
-    lr: float = 1e-4
+    lr: float | None = None
     weight_decay: float = 1e-5
     width: float = 1.0
     dropout: float = 0.1
@@ -188,6 +190,9 @@ class TrainConfig:
             raise ValueError(
                 f"direction must be 'rgb2thermal' or 'thermal2rgb', got {self.direction!r}"
             )
+        if self.lr is None:
+            width = self.width if self.width > 0 else 1.0
+            object.__setattr__(self, "lr", min(1e-3, 1e-4 / min(width, 1.0)))
         if self.target_range is None:
             object.__setattr__(self, "target_range", DEFAULT_TARGET_RANGE[self.direction])
         else:

@@ -137,7 +137,13 @@ def _resolve_device(name: str) -> str:
 
 
 def _loader(
-    dataset: SediftDataset, sampler: Any, *, batch_size: int, workers: int, seed: int
+    dataset: SediftDataset,
+    sampler: Any,
+    *,
+    batch_size: int,
+    workers: int,
+    seed: int,
+    pin_memory: bool = False,
 ) -> torch.utils.data.DataLoader:  # type: ignore[type-arg]
     # an explicit generator keeps the DataLoader from drawing on the global RNG (which drives
     # dropout), so a resumed run sees the same random numbers as an uninterrupted one
@@ -147,6 +153,7 @@ def _loader(
         sampler=sampler,
         num_workers=workers,
         persistent_workers=workers > 0,
+        pin_memory=pin_memory,
         generator=torch.Generator().manual_seed(seed),
     )
 
@@ -264,6 +271,7 @@ class _Trainer:
             batch_size=cfg.batch_size,
             workers=cfg.workers,
             seed=cfg.seed,
+            pin_memory=self.device.startswith("cuda"),
         )
         val_indices = list(range(self.dist.rank, len(self.val_set), self.dist.world_size))
         self.val_loader = _loader(
@@ -272,6 +280,7 @@ class _Trainer:
             batch_size=cfg.batch_size,
             workers=cfg.workers,
             seed=cfg.seed,
+            pin_memory=self.device.startswith("cuda"),
         )
 
     def build_models(self) -> None:

@@ -161,6 +161,11 @@ def test_validation_l1_falls_for_the_augmented_network(tmp_path: pathlib.Path) -
 def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
     cfg = TrainConfig(data=tmp_path, out=tmp_path / "r", size=(96, 128), direction="thermal2rgb")
     assert cfg.target_range == (0.0, 255.0)
+    assert cfg.lr == 1e-4  # the paper's, at width 1.0
+    assert TrainConfig(data=tmp_path, out=tmp_path, width=0.5).lr == pytest.approx(2e-4)
+    assert TrainConfig(data=tmp_path, out=tmp_path, width=0.125).lr == pytest.approx(8e-4)
+    assert TrainConfig(data=tmp_path, out=tmp_path, width=0.0625).lr == pytest.approx(1e-3)
+    assert TrainConfig(data=tmp_path, out=tmp_path, width=0.125, lr=5e-5).lr == 5e-5
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
     assert parse_size("96x128") == (96, 128)
     for bad in (
