@@ -205,7 +205,7 @@ class _Trainer:
         self.dist = _setup_distributed(self.device)
         if self.device == "cuda" and self.dist.world_size > 1:
             self.device = f"cuda:{self.dist.local_rank}"
-        if self.device.startswith("cuda"):
+        if self.device.startswith("cuda:"):  # set_device needs an index
             torch.cuda.set_device(torch.device(self.device))
         self.amp = bool(config.amp and self.device.startswith("cuda"))
         if config.amp and not self.amp:

@@ -184,3 +184,14 @@ def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
         parse_size("96by128")
     with pytest.raises(ValueError, match="unknown"):
         TrainConfig.from_dict({"data": "d", "out": "o", "colour": "red"})
+
+
+def test_thermal2rgb_direction(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    result = train(
+        _config(data_dir, tmp_path / "t2r", epochs=1, direction="thermal2rgb"), progress=False
+    )
+    row = result.history[0]
+    assert result.normalisation.direction == "thermal2rgb"
+    assert row["val_l1_gray"] == pytest.approx(127.5 * row["val_l1"], rel=1e-6)
+    _net, info = load_checkpoint(tmp_path / "t2r" / "best.pt")
+    assert info.direction == "thermal2rgb" and info.normalisation.target_hi == 255.0
