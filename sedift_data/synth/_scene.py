@@ -245,7 +245,8 @@ class _Builder:
 
 
 def _ground(b: _Builder, y: float, material: str, depth: float) -> None:
-    b.add(np.array([0.0, y, depth / 2]), _X, _Z, depth, depth / 2 + 1.0, material,
+    """The ground from just behind the camera to ``depth``, 25 m to either side."""
+    b.add(np.array([0.0, y, depth / 2 - 0.5]), _X, _Z, 25.0, depth / 2 + 0.5, material,
           brightness=1.0, sun_factor=1.0)
 
 
@@ -267,13 +268,13 @@ def make_scene(category: Category, rng: np.random.Generator) -> Scene:
         raise ValueError(f"unknown category {category!r}; expected urban, nature or object")
     b = _Builder(rng)
     h = float(rng.uniform(1.55, 1.8))  # camera height above the ground: ground plane y = +h
-    far = float(rng.uniform(26.0, 45.0))
+    far = float(rng.uniform(26.0, 44.0))
     if category == "urban" or (category == "object" and rng.uniform() < 0.5):
         _urban(b, h, far, with_cars=category == "urban")
     else:
         _nature(b, h, far)
     if category == "object":
-        z = float(rng.uniform(2.8, 5.0))
+        z = float(rng.uniform(3.0, 5.0))
         x = float(rng.uniform(-0.6, 0.6))
         if rng.uniform() < 0.6:
             size = (float(rng.uniform(1.7, 1.9)), float(rng.uniform(1.4, 1.6)),
@@ -286,16 +287,17 @@ def make_scene(category: Category, rng: np.random.Generator) -> Scene:
             b.box(np.array([x, h - size[1] / 2, z + size[2] / 2]), size,
                   str(rng.choice(["facade", "vegetation"])), yaw=float(rng.uniform(-0.6, 0.6)))
     pitch = float(rng.uniform(0.06, 0.14))  # looking slightly up keeps the ground beyond 2.5 m
+    # small yaw: the scene (walls, tree line) must fill the view out to the image sides
     return b.finish(category, pitch=pitch, roll=float(rng.normal(0, 0.02)),
-                    yaw=float(rng.normal(0, 0.15)))
+                    yaw=float(np.clip(rng.normal(0, 0.06), -0.1, 0.1)))
 
 
 def _urban(b: _Builder, h: float, far: float, *, with_cars: bool) -> None:
     rng = b.rng
-    _ground(b, h, "asphalt", far + 5.0)
+    _ground(b, h, "asphalt", far + 1.0)
     left, right = float(rng.uniform(4.0, 8.0)), float(rng.uniform(4.0, 8.0))
     for side, x in ((-1.0, -left), (1.0, right)):
-        z0 = float(rng.uniform(3.0, 8.0))
+        z0 = float(rng.uniform(2.5, 5.0))
         height = float(rng.uniform(8.0, 20.0))
         half = (far - z0) / 2
         # e1 along the street (away from the camera on the left wall, toward it on the right)
@@ -319,13 +321,13 @@ def _urban(b: _Builder, h: float, far: float, *, with_cars: bool) -> None:
 
 def _nature(b: _Builder, h: float, far: float) -> None:
     rng = b.rng
-    _ground(b, h, "vegetation", far + 5.0)
+    _ground(b, h, "vegetation", far + 1.0)
     if rng.uniform() < 0.6:
         w = float(rng.uniform(1.5, 3.0))
-        b.add(np.array([float(rng.uniform(-2, 2)), h - 0.01, (far + 5.0) / 2]), _X, _Z, w / 2,
-              (far + 5.0) / 2 - 2.0, "asphalt", sun_factor=1.0, brightness=1.0)
+        b.add(np.array([float(rng.uniform(-2, 2)), h - 0.01, far / 2]), _X, _Z, w / 2,
+              far / 2 - 1.0, "asphalt", sun_factor=1.0, brightness=1.0)
     height = float(rng.uniform(8.0, 16.0))
-    b.add(np.array([0.0, h - height / 2, far]), -_X, _Y, far, height / 2, "vegetation")
+    b.add(np.array([0.0, h - height / 2, far]), -_X, _Y, 25.0, height / 2, "vegetation")
     for _ in range(int(rng.integers(4, 9))):
         z = float(rng.uniform(6.0, far - 3.0))
         x = float(rng.uniform(-0.6, 0.6)) * z
