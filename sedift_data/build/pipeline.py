@@ -231,6 +231,100 @@ def _run_in_pool(
             fut.cancel()
 
 
+_Candidate = tuple[_Scan, datetime, str, tuple[float, float, float | None], str]
+
+
+def _decide(scans: Sequence[_Scan], config: BuildConfig, rejects: list[Reject]) -> list[_Candidate]:
+    """Reject what cannot be used (appended to ``rejects``); the rest with time and position."""
+    candidates: list[_Candidate] = []
+    seen: dict[str, str] = {}
+    for scan in scans:
+        src = scan.ref.source
+        if scan.error is not None:
+            rejects.append(Reject(source=src, reason="unreadable", detail=scan.error))
+            continue
+        if scan.sha256 in seen:
+            detail = f"same sha256 as {seen[scan.sha256]}"
+            rejects.append(Reject(source=src, reason="duplicate", detail=detail))
+            continue
+        seen[scan.sha256] = src
+        if scan.ref.category is None:
+            detail = "not under an urban/nature/object folder and not in the labels"
+            rejects.append(Reject(source=src, reason="no-category", detail=detail))
+            continue
+        if scan.position is not None:
+            pos, pos_source = scan.position, "capture"
+        elif config.default_position is not None:
+            pos, pos_source = (*config.default_position, None), "default"
+        else:
+            detail = "no GPS position; give --default-position LAT,LON"
+            rejects.append(Reject(source=src, reason="no-position", detail=detail))
+            continue
+        when, time_source, bad = _resolve_time(scan, (pos[0], pos[1]), config.default_tz)
+        if bad is not None:
+            rejects.append(bad)
+            continue
+        if when is not None:
+            candidates.append((scan, when, time_source, pos, pos_source))
+    return candidates
+
+
+def _attach_weather(
+    candidates: Sequence[_Candidate], config: BuildConfig, rejects: list[Reject]
+) -> tuple[list[_Item], int]:
+    """Prefetch every history in one batch, then read each from the store.
+
+    Returns:
+        The accepted items (split assigned) and the number of HTTP requests made.
+    """
+    from sedift_data.weather import WeatherClient, WeatherQuery
+
+    items: list[_Item] = []
+    client = WeatherClient(weather_config(config))
+    try:
+        stats = client.prefetch(
+            [WeatherQuery(when, pos[0], pos[1]) for _, when, _, pos, _ in candidates]
+        )
+        for failure in getattr(stats, "failures", ()):
+            logger.warning("weather: %s", failure)
+        for scan, when, time_source, pos, pos_source in candidates:
+            src = scan.ref.source
+            try:
+                hist = client.history(when, pos[0], pos[1])
+            except WeatherGapError as err:
+                rejects.append(Reject(source=src, reason="weather-gap", detail=str(err)))
+                continue
+            except WeatherRateLimitError:
+                raise  # not the capture's fault: stop; a rerun resumes
+            except WeatherUnavailableError as err:
+                rejects.append(Reject(source=src, reason="weather-unavailable", detail=str(err)))
+                continue
+            key = scan.ref.group if config.group_by == "folder" else scan.sha256
+            items.append(
+                _Item(
+                    path=os.fspath(scan.ref.path),
+                    source=src,
+                    sha256=scan.sha256,
+                    split=assign_split(key, config.split),
+                    category=str(scan.ref.category),
+                    time_utc=when,
+                    time_source=time_source,
+                    lat=float(pos[0]),
+                    lon=float(pos[1]),
+                    alt_m=pos[2],
+                    position_source=pos_source,
+                    weather=np.asarray(hist.temp_c, dtype=np.float32),
+                    weather_interpolated=np.asarray(hist.interpolated, dtype=bool),
+                    weather_provider=str(hist.provider),
+                    weather_cell=str(hist.cell),
+                    weather_model=str(getattr(hist, "model", "")),
+                )
+            )
+        return items, int(client.requests_made)
+    finally:
+        client.close()
+
+
 def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummary:
     """Build (or resume building) a dataset of registered RGB-thermal shards.
 
@@ -252,7 +346,6 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
         WeatherUnavailableError: The weather service is unreachable.
     """
     from sedift_data.rig import read_rig
-    from sedift_data.weather import WeatherClient, WeatherQuery
 
     t0 = time.perf_counter()
     out = Path(config.out).resolve()
@@ -304,96 +397,9 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
         scans.sort(key=lambda s: s.ref.source)
 
         # 2. decide, assign, weather, plan
-        candidates: list[tuple[_Scan, datetime, str, tuple[float, float, float | None], str]] = []
-        seen: dict[str, str] = {}
-        for scan in scans:
-            src = scan.ref.source
-            if scan.error is not None:
-                rejects.append(Reject(source=src, reason="unreadable", detail=scan.error))
-                continue
-            if scan.sha256 in seen:
-                rejects.append(
-                    Reject(
-                        source=src, reason="duplicate", detail=f"same sha256 as {seen[scan.sha256]}"
-                    )
-                )
-                continue
-            seen[scan.sha256] = src
-            if scan.ref.category is None:
-                rejects.append(
-                    Reject(
-                        source=src,
-                        reason="no-category",
-                        detail="not under an urban/nature/object folder and not in the labels",
-                    )
-                )
-                continue
-            if scan.position is not None:
-                pos, pos_source = scan.position, "capture"
-            elif config.default_position is not None:
-                pos, pos_source = (*config.default_position, None), "default"
-            else:
-                rejects.append(
-                    Reject(
-                        source=src,
-                        reason="no-position",
-                        detail="no GPS position; give --default-position LAT,LON",
-                    )
-                )
-                continue
-            when, time_source, bad = _resolve_time(scan, (pos[0], pos[1]), config.default_tz)
-            if bad is not None or when is None:
-                rejects.append(bad)  # type: ignore[arg-type]
-                continue
-            candidates.append((scan, when, time_source, pos, pos_source))
-
-        client = WeatherClient(weather_config(config))
-        try:
-            stats = client.prefetch(
-                [WeatherQuery(when, pos[0], pos[1]) for _, when, _, pos, _ in candidates]
-            )
-            for failure in getattr(stats, "failures", ()):
-                logger.warning("weather: %s", failure)
-            items: list[_Item] = []
-            for scan, when, time_source, pos, pos_source in candidates:
-                src = scan.ref.source
-                try:
-                    hist = client.history(when, pos[0], pos[1])
-                except WeatherGapError as err:
-                    rejects.append(Reject(source=src, reason="weather-gap", detail=str(err)))
-                    continue
-                except WeatherRateLimitError:
-                    raise  # not the capture's fault: stop; a rerun resumes
-                except WeatherUnavailableError as err:
-                    rejects.append(
-                        Reject(source=src, reason="weather-unavailable", detail=str(err))
-                    )
-                    continue
-                key = scan.ref.group if config.group_by == "folder" else scan.sha256
-                items.append(
-                    _Item(
-                        path=os.fspath(scan.ref.path),
-                        source=src,
-                        sha256=scan.sha256,
-                        split=assign_split(key, config.split),
-                        category=scan.ref.category,  # type: ignore[arg-type]
-                        time_utc=when,
-                        time_source=time_source,
-                        lat=float(pos[0]),
-                        lon=float(pos[1]),
-                        alt_m=pos[2],
-                        position_source=pos_source,
-                        weather=np.asarray(hist.temp_c, dtype=np.float32),
-                        weather_interpolated=np.asarray(hist.interpolated, dtype=bool),
-                        weather_provider=str(hist.provider),
-                        weather_cell=str(hist.cell),
-                        weather_model=str(getattr(hist, "model", "")),
-                    )
-                )
-            weather_requests = int(client.requests_made)
-        finally:
-            client.close()
-        del scans, candidates
+        candidates = _decide(scans, config, rejects)
+        items, weather_requests = _attach_weather(candidates, config, rejects)
+        del scans, candidates  # keep the parent's memory to one record per capture
         jobs = _plan_shards(config, rig_dict, items)
 
         # 3. build
