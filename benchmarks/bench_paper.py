@@ -110,23 +110,24 @@ def write_materials_dataset(root: pathlib.Path, *, n_per_split: tuple[int, int, 
     return root
 
 
-def write_synth_dataset(root: pathlib.Path, *, captures: int, seed: int) -> pathlib.Path:
-    """Synthetic FLIR session + build-dataset with the session's true rig."""
-    from sedift_data.build.pipeline import BuildConfig, build_dataset
+def write_synth_dataset(root: pathlib.Path, *, captures: int, seed: int,
+                        size_hw: tuple[int, int]) -> pathlib.Path:
+    """Synthetic FLIR session + build-dataset (true rig, session weather CSV, offline)."""
+    import json
+
+    from sedift_data.build.config import BuildConfig
+    from sedift_data.build.pipeline import build_dataset
     from sedift_data.synth import SynthConfig, synth_session
 
     session = root / "session"
     synth_session(session, SynthConfig(captures=captures, boards=0, seed=seed))
-    rig = session / "truth_rig.json"
-    if not rig.is_file():
-        import json
-
-        from sedift_data.rig import Rig, write_rig
-
-        truth = json.loads((session / "truth.json").read_text())
-        write_rig(Rig.from_dict(truth["rig"]), rig)
-    build_dataset(BuildConfig(inputs=(session / "captures",), out=root / "data", rig=str(rig),
-                              weather_csv=str(session / "weather.csv")))
+    rig = root / "true_rig.json"
+    rig.write_text(json.dumps(json.loads((session / "truth.json").read_text())["rig"]))
+    build_dataset(BuildConfig(
+        capture_dirs=(str(session / "captures"),), rig=str(rig), out=str(root / "data"),
+        weather=f"csv:{session / 'weather.csv'}", offline=True, store=str(root / "w.sqlite"),
+        split=(0.6, 0.1, 0.3), out_hw=size_hw,
+    ))
     return root / "data"
 
 
@@ -141,6 +142,9 @@ def main() -> int:
     p.add_argument("--width", type=float, default=0.125, help="network channel multiplier")
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--dropout", type=float, default=0.0,
+                   help="dropout and skip dropout of both networks (the paper's high skip "
+                   "dropout slows learning too much for a CPU-sized budget)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="work folder (default: a temporary one)")
     args = p.parse_args()
@@ -168,8 +172,8 @@ def main() -> int:
         data = write_tiny_dataset(work / "data", n_per_split=split, size_hw=size, seed=args.seed)
         train_size = None
     else:
-        data = write_synth_dataset(work, captures=sum(split), seed=args.seed)
-        train_size = size
+        data = write_synth_dataset(work, captures=sum(split), seed=args.seed, size_hw=size)
+        train_size = None
     times["data"] = time.perf_counter() - t
 
     reports = []
@@ -178,6 +182,7 @@ def main() -> int:
         cfg = TrainConfig(data=data, out=work / "runs" / arch, arch=arch, width=args.width,
                           epochs=args.epochs, patience=args.epochs, batch_size=args.batch_size,
                           lr=args.lr, augment=False, seed=args.seed, device="cpu",
+                          dropout=args.dropout, skip_dropout=args.dropout,
                           size=train_size)
         result = train(cfg, progress=False)
         times[f"train {arch}"] = time.perf_counter() - t
@@ -195,7 +200,8 @@ def main() -> int:
 
     reg, aug = cmp.reports
     print(f"Summary (RGB-Thermal, {args.source} data, {sum(split)} images {args.size}, "
-          f"{args.epochs} epochs, width {args.width}, lr {args.lr}, seed {args.seed})\n")
+          f"{args.epochs} epochs, width {args.width}, lr {args.lr}, dropout {args.dropout}, "
+          f"seed {args.seed})\n")
     print("| measure | no prediction | Regular, L1 | Augmented, L1 | paper (none / reg / aug) |")
     print("|---|---|---|---|---|")
     pl = PAPER["l1_all"]

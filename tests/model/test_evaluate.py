@@ -188,3 +188,47 @@ def test_public_names_resolve_to_the_functions() -> None:
     assert callable(fn) and fn.__name__ == "evaluate"
     assert sedift_model.roc_curve.__module__ == "sedift_model.evaluate.roc"
     assert sedift_model.compare_reports.__name__ == "compare_reports"
+
+
+# ------------------------------------------------------ the paper's two comparisons (slow)
+
+
+def _bench_module() -> object:
+    import importlib.util
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "benchmarks" / "bench_paper.py"
+    spec = importlib.util.spec_from_file_location("bench_paper", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.slow
+def test_augmented_beats_regular_and_prediction_beats_no_prediction(
+    tmp_path: pathlib.Path,
+) -> None:
+    """Same data, budget and seed: the weather history lowers L1, and matching the prediction
+    beats matching the RGB input for SIFT and ORB (minutes on 2 CPU cores)."""
+    pytest.importorskip("torch")
+    from sedift_model.config import TrainConfig
+    from sedift_model.train import train
+
+    bench = _bench_module()
+    data = bench.write_materials_dataset(  # type: ignore[attr-defined]
+        tmp_path / "data", n_per_split=(48, 8, 24), size_hw=(64, 96), seed=0)
+    reports = {}
+    for arch in ("regular", "augmented"):
+        cfg = TrainConfig(data=data, out=tmp_path / arch, arch=arch,  # type: ignore[arg-type]
+                          width=0.125, epochs=60, patience=60, batch_size=8, lr=1e-3,
+                          augment=False, dropout=0.0, skip_dropout=0.0, seed=0, device="cpu")
+        train(cfg, progress=False)
+        reports[arch] = evaluate(EvaluationConfig(
+            checkpoint=tmp_path / arch / "best.pt", data=data,
+            matching=MatchingConfig(features=("sift", "orb")), n_examples=0))
+    reg, aug = reports["regular"], reports["augmented"]
+    assert aug.l1.l1["all"] < reg.l1.l1["all"]
+    for f in ("sift", "orb"):
+        base = aug.matching[f]["no_prediction"].auc
+        pred = aug.matching[f]["prediction"].auc
+        assert base is not None and pred is not None and pred > base, (f, pred, base)
