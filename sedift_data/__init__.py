@@ -97,6 +97,12 @@ _LAZY: dict[str, str] = {
     "parallax_bound_px": "sedift_data.parallax",
     "parallax_depth_m": "sedift_data.parallax",
     "parallax_table": "sedift_data.parallax",
+    "BoardSpec": "sedift_data.calibration.boards",
+    "CalibrationConfig": "sedift_data.calibration.pipeline",
+    "CalibrationResult": "sedift_data.calibration.pipeline",
+    "calibrate_rig": "sedift_data.calibration.pipeline",
+    "run_calibration": "sedift_data.calibration.pipeline",
+    "rig_from_pip_files": "sedift_data.calibration.pip",
 }
 
 __all__ = sorted([*_LAZY, "__version__"])

@@ -17,6 +17,7 @@ tolerance has a closed form. ``Z`` is the depth along the RGB optical axis (not 
 from __future__ import annotations
 
 from collections.abc import Sequence
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,14 +121,16 @@ def parallax_bound_px(
 ) -> float:
     """The largest registration error over the output image for points at depth >= ``min_depth_m``.
 
+    Returns ``inf`` when ``min_depth_m`` is not beyond the thermal camera's centre.
+
     Raises:
-        ValueError: If ``min_depth_m`` is not > 0 (or not beyond the thermal camera's centre).
+        ValueError: If ``min_depth_m`` is not > 0.
     """
     if not min_depth_m > 0:
         raise ValueError(f"min_depth_m must be > 0, got {min_depth_m}")
     num, tz = _max_numerator(rig, out_size_wh, step_px)
-    if min_depth_m + tz <= 0:
-        raise ValueError(f"min_depth_m={min_depth_m} lies behind the thermal camera (t'_z={tz})")
+    if min_depth_m + tz <= 0:  # only for absurd rigs (|t| of metres): unbounded
+        return math.inf
     return num / (min_depth_m + tz)
 
 

@@ -517,10 +517,16 @@ def dumps_rig_json(obj: Any, _indent: int = 0) -> str:
         return "{\n" + ",\n".join(items) + "\n" + pad + "}" + ("\n" if _indent == 0 else "")
     if isinstance(obj, (list, tuple)):
         if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in obj):
-            return "[" + ", ".join(json.dumps(np.asarray(v).item(), allow_nan=False) for v in obj) + "]"
+            return "[" + ", ".join(_scalar_json(np.asarray(v).item()) for v in obj) + "]"
         items = [inner + dumps_rig_json(v, _indent + 1) for v in obj]
         return "[\n" + ",\n".join(items) + "\n" + pad + "]"
-    return json.dumps(obj, allow_nan=False)
+    return _scalar_json(obj)
+
+
+def _scalar_json(value: Any) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "null"  # JSON has no NaN/inf; an undetermined value is written as null
+    return json.dumps(value, allow_nan=False)
 
 
 def write_rig(rig: Rig, path: str | os.PathLike[str]) -> Path:

@@ -1,0 +1,1 @@
+"""Board calibration of an RGB-thermal rig: detection, solves, report, factory PiP alignment."""

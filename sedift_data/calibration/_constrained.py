@@ -1,0 +1,93 @@
+"""Stereo pose with a fixed baseline length and/or t_z = 0 (intrinsics fixed).
+
+OpenCV's stereoCalibrate cannot hold parts of t fixed, so this fits R, the free part of t and
+every board pose (in the RGB frame) by least squares on the reprojection errors of both
+cameras. t is parametrised as ``b * (cos(el) cos(az), cos(el) sin(az), sin(el))``: ``b`` is
+fixed for a measured baseline, ``el = 0`` for t_z = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from sedift_data.calibration.solve import CameraSolution
+
+Array = npt.NDArray[np.float64]
+
+
+def _t_from(params: Array, baseline_m: float | None, tz_zero: bool) -> Array:
+    if baseline_m is None and tz_zero:
+        return np.array([params[0], params[1], 0.0])
+    if baseline_m is None:
+        return params[:3].copy()
+    az = params[0]
+    el = 0.0 if tz_zero else params[1]
+    return baseline_m * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
+def _t_params(t: Array, baseline_m: float | None, tz_zero: bool) -> Array:
+    if baseline_m is None and tz_zero:
+        return np.array([t[0], t[1]])
+    if baseline_m is None:
+        return t.copy()
+    az = math.atan2(t[1], t[0])
+    el = math.atan2(t[2], math.hypot(t[0], t[1]))
+    return np.array([az]) if tz_zero else np.array([az, el])
+
+
+def solve_constrained(
+    obj: list[npt.NDArray[np.float32]],
+    p_rgb: list[npt.NDArray[np.float32]],
+    p_th: list[npt.NDArray[np.float32]],
+    rgb: CameraSolution,
+    thermal: CameraSolution,
+    names: list[str],
+    R0: Array,
+    t0: Array,
+    *,
+    baseline_m: float | None,
+    tz_zero: bool,
+) -> tuple[Array, Array, float, dict[str, float]]:
+    """Fit R and the constrained t; returns ``(R, t, rms_px, per_view_rms_px)``."""
+    import cv2
+    from scipy.optimize import least_squares
+
+    if baseline_m is not None and not baseline_m > 0:
+        raise ValueError(f"baseline_m must be > 0, got {baseline_m}")
+    K1, d1, K2, d2 = rgb.camera.K, rgb.camera.dist, thermal.camera.K, thermal.camera.dist
+    rvec0, _ = cv2.Rodrigues(np.asarray(R0, dtype=np.float64))
+    tp0 = _t_params(np.asarray(t0, dtype=np.float64).ravel(), baseline_m, tz_zero)
+    n_rig = 3 + len(tp0)
+    poses = np.concatenate([np.r_[rgb.rvecs[n], rgb.tvecs[n]] for n in names])
+    x0 = np.r_[rvec0.ravel(), tp0, poses]
+    sizes = [len(o) for o in obj]
+
+    def residuals(x: Array) -> Array:
+        rvec, t = x[:3], _t_from(x[3:n_rig], baseline_m, tz_zero)
+        out = []
+        for i, o in enumerate(obj):
+            rv, tv = x[n_rig + 6 * i : n_rig + 6 * i + 3], x[n_rig + 6 * i + 3 : n_rig + 6 * i + 6]
+            a, _ = cv2.projectPoints(o, rv, tv, K1, d1)
+            rv_th, tv_th = cv2.composeRT(rv, tv, rvec, t)[:2]
+            b, _ = cv2.projectPoints(o, rv_th, tv_th, K2, d2)
+            out.append((a.reshape(-1, 2) - p_rgb[i].reshape(-1, 2)).ravel())
+            out.append((b.reshape(-1, 2) - p_th[i].reshape(-1, 2)).ravel())
+        return np.concatenate(out)
+
+    # a dense Levenberg-Marquardt fit: a few hundred parameters at most, starting next to the
+    # optimum (OpenCV's unconstrained solution)
+    fit = least_squares(residuals, x0, method="lm", x_scale="jac")
+    R, _ = cv2.Rodrigues(fit.x[:3])
+    t = _t_from(fit.x[3:n_rig], baseline_m, tz_zero)
+    res = fit.fun
+    per_view, row = {}, 0
+    for n, m in zip(names, sizes, strict=True):
+        per_view[n] = float(np.sqrt(np.mean(np.square(res[row : row + 4 * m]).reshape(-1, 2).sum(axis=1))))
+        row += 4 * m
+    rms = float(np.sqrt(np.mean(np.square(res).reshape(-1, 2).sum(axis=1))))
+    return np.asarray(R, dtype=np.float64), t, rms, per_view

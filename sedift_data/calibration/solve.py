@@ -1,0 +1,356 @@
+"""Solves: per-camera intrinsics, stereo extrinsics with intrinsics fixed, optional refinements.
+
+* Per camera: ``cv2.calibrateCameraExtended`` (standard deviations, per-view RMS). Outlier
+  views are dropped one at a time, worst first, while their per-view RMS exceeds
+  ``max(reject_factor * median, reject_min_px)``; each dropped view gets its reason.
+* Stereo: ``cv2.stereoCalibrateExtended`` with ``CALIB_FIX_INTRINSIC`` (R, t only), then
+  optionally a joint refinement of everything (``CALIB_USE_INTRINSIC_GUESS``), or a
+  constrained solve (baseline length fixed to a measured value, and/or ``t_z = 0``) by a
+  least-squares fit of R, t and the board poses with the intrinsics fixed.
+* The uncertainty of t: the standard error of the per-view relative translations
+  (``t_i = t_th,i - R_i t_rgb,i`` from each camera's board pose), which is what decides whether
+  a ~1 cm baseline is resolved at all.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from sedift_data.calibration.boards import BoardSpec, Detection
+from sedift_data.errors import CalibrationError
+from sedift_data.rig import Camera
+
+__all__ = ["CameraSolution", "StereoSolution", "calibrate_camera", "calibrate_stereo"]
+
+logger = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+_DIST_NAMES = ("k1", "k2", "p1", "p2", "k3")
+
+
+@dataclass(kw_only=True, eq=False)
+class CameraSolution:
+    """One camera's calibration.
+
+    Attributes:
+        camera: the solved camera.
+        rms_px: overall reprojection RMS of the used views, pixels.
+        std: standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3.
+        per_view_px: per-view reprojection RMS (used views, final solve).
+        rejected: dropped views and why.
+        used: names of the views used.
+        rvecs, tvecs: board pose per used view (board -> camera, metres).
+        residuals: per used view, (N, 2) detected minus reprojected points, pixels.
+        points: per used view, (N, 2) detected points.
+        ids: per used view, the board point ids.
+    """
+
+    camera: Camera
+    rms_px: float
+    std: dict[str, float]
+    per_view_px: dict[str, float]
+    rejected: dict[str, str]
+    used: list[str]
+    rvecs: dict[str, Array] = field(repr=False)
+    tvecs: dict[str, Array] = field(repr=False)
+    residuals: dict[str, Array] = field(repr=False)
+    points: dict[str, Array] = field(repr=False)
+    ids: dict[str, npt.NDArray[np.int64]] = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {
+            "camera": self.camera.to_dict(),
+            "rms_px": self.rms_px,
+            "std": self.std,
+            "per_view_px": self.per_view_px,
+            "used": self.used,
+            "rejected": self.rejected,
+        }
+
+
+def _solve_once(
+    obj: list[npt.NDArray[np.float32]],
+    img: list[npt.NDArray[np.float32]],
+    size_wh: tuple[int, int],
+    flags: int,
+) -> tuple[float, Array, Array, list[Array], list[Array], Array, Array]:
+    import cv2
+
+    try:
+        rms, K, dist, rvecs, tvecs, std_in, _std_ex, per_view = cv2.calibrateCameraExtended(
+            obj, img, size_wh, None, None, flags=flags
+        )
+    except cv2.error as err:
+        raise CalibrationError(f"OpenCV calibrateCamera failed: {err.msg.strip()}") from err
+    return rms, K, dist.ravel()[:5], list(rvecs), list(tvecs), std_in.ravel(), per_view.ravel()
+
+
+def calibrate_camera(
+    detections: Mapping[str, Detection],
+    board: BoardSpec,
+    size_wh: tuple[int, int],
+    *,
+    fix_k3: bool = False,
+    reject_outliers: bool = True,
+    reject_factor: float = 3.0,
+    reject_min_px: float = 1.0,
+    min_views: int = 3,
+    label: str = "camera",
+) -> CameraSolution:
+    """Calibrate one camera from its board detections.
+
+    Args:
+        detections: view name -> detection (image points in pixels).
+        board: the board (object points in metres).
+        size_wh: the images' size.
+        fix_k3: keep k3 = 0 (``CALIB_FIX_K3``).
+        reject_outliers: drop views whose per-view RMS is an outlier (see module docstring).
+        reject_factor: outlier threshold as a multiple of the median per-view RMS.
+        reject_min_px: never drop a view whose per-view RMS is below this.
+        min_views: fewest views to solve with.
+        label: camera name for messages.
+
+    Returns:
+        The solution.
+
+    Raises:
+        CalibrationError: If fewer than ``min_views`` views have the board, or OpenCV fails.
+    """
+    import cv2
+
+    names = sorted(detections)
+    if len(names) < min_views:
+        raise CalibrationError(
+            f"{label}: the board was found in {len(names)} view(s), at least {min_views} are needed; "
+            "take more board captures (tilted, at several distances, covering the image)"
+        )
+    obj_all = board.object_points()
+    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    rejected: dict[str, str] = {}
+    while True:
+        obj = [obj_all[detections[n].ids].astype(np.float32) for n in names]
+        img = [detections[n].xy.astype(np.float32).reshape(-1, 1, 2) for n in names]
+        rms, K, dist, rvecs, tvecs, std_in, per_view = _solve_once(obj, img, size_wh, flags)
+        if not reject_outliers or len(names) <= min_views:
+            break
+        median = float(np.median(per_view))
+        limit = max(reject_factor * median, reject_min_px)
+        worst = int(np.argmax(per_view))
+        if per_view[worst] <= limit:
+            break
+        name = names.pop(worst)
+        rejected[name] = (
+            f"{label} reprojection error {per_view[worst]:.2f} px > {limit:.2f} px "
+            f"({reject_factor:g} x median {median:.2f} px)"
+        )
+        logger.info("%s: dropped view %s: %s", label, name, rejected[name])
+    camera = Camera(K=K, dist=dist, size_wh=size_wh)
+    residuals, points, rv, tv, ids = {}, {}, {}, {}, {}
+    for i, n in enumerate(names):
+        proj, _ = cv2.projectPoints(obj[i], rvecs[i], tvecs[i], K, dist)
+        residuals[n] = detections[n].xy - proj.reshape(-1, 2)
+        points[n] = detections[n].xy
+        rv[n], tv[n] = np.asarray(rvecs[i]).ravel(), np.asarray(tvecs[i]).ravel()
+        ids[n] = detections[n].ids
+    std = {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy", *_DIST_NAMES), std_in[:9], strict=True)}
+    return CameraSolution(
+        camera=camera,
+        rms_px=float(rms),
+        std=std,
+        per_view_px={n: float(e) for n, e in zip(names, per_view, strict=True)},
+        rejected=rejected,
+        used=names,
+        rvecs=rv,
+        tvecs=tv,
+        residuals=residuals,
+        points=points,
+        ids=ids,
+    )
+
+
+@dataclass(kw_only=True, eq=False)
+class StereoSolution:
+    """The thermal_from_rgb pose (X_th = R X_rgb + t) and how well it is determined.
+
+    Attributes:
+        R: (3, 3) rotation.
+        t: (3,) translation, metres.
+        rms_px: stereo reprojection RMS over both cameras, pixels.
+        per_view_px: per pair, the RMS over both cameras.
+        used: pair names.
+        t_std_m: (3,) standard error of t from the spread of per-view relative poses.
+        t_spread_m: (3,) standard deviation of the per-view relative translations.
+        rotation_std_deg: uncertainty of the rotation angle: the standard error of the per-view
+            relative rotations combined with the principal points' standard deviations.
+        method: ``fix-intrinsic``, ``joint`` or ``constrained``.
+        rgb, thermal: the cameras (changed only by the joint refinement).
+        constraints: what was held fixed.
+    """
+
+    R: Array
+    t: Array
+    rms_px: float
+    per_view_px: dict[str, float]
+    used: list[str]
+    t_std_m: Array
+    t_spread_m: Array
+    rotation_std_deg: float
+    method: str
+    rgb: Camera
+    thermal: Camera
+    constraints: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {
+            "R": self.R.tolist(),
+            "t": self.t.tolist(),
+            "rms_px": self.rms_px,
+            "per_view_px": self.per_view_px,
+            "used": self.used,
+            "t_std_m": self.t_std_m.tolist(),
+            "t_spread_m": self.t_spread_m.tolist(),
+            "rotation_std_deg": self.rotation_std_deg,
+            "method": self.method,
+            "constraints": self.constraints,
+        }
+
+
+def _relative_poses(rgb: CameraSolution, th: CameraSolution, names: list[str]) -> tuple[list[Array], Array]:
+    import cv2
+
+    Rs, ts = [], []
+    for n in names:
+        R_rgb, _ = cv2.Rodrigues(rgb.rvecs[n])
+        R_th, _ = cv2.Rodrigues(th.rvecs[n])
+        R_i = R_th @ R_rgb.T
+        Rs.append(R_i)
+        ts.append(th.tvecs[n] - R_i @ rgb.tvecs[n])
+    return Rs, np.array(ts)
+
+
+def _angle_deg(R: Array) -> float:
+    return math.degrees(math.acos(max(-1.0, min(1.0, (float(np.trace(R)) - 1.0) / 2.0))))
+
+
+def _common_points(
+    rgb: CameraSolution, th: CameraSolution, board: BoardSpec, names: list[str]
+) -> tuple[list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]]]:
+    obj_all = board.object_points()
+    obj, p_rgb, p_th = [], [], []
+    for n in names:
+        common, i_rgb, i_th = np.intersect1d(rgb.ids[n], th.ids[n], return_indices=True)
+        obj.append(obj_all[common].astype(np.float32))
+        p_rgb.append(rgb.points[n][i_rgb].astype(np.float32).reshape(-1, 1, 2))
+        p_th.append(th.points[n][i_th].astype(np.float32).reshape(-1, 1, 2))
+    return obj, p_rgb, p_th
+
+
+def calibrate_stereo(
+    rgb: CameraSolution,
+    thermal: CameraSolution,
+    board: BoardSpec,
+    *,
+    joint: bool = False,
+    fix_k3: bool = False,
+    baseline_m: float | None = None,
+    tz_zero: bool = False,
+    min_views: int = 3,
+) -> StereoSolution:
+    """Solve the thermal_from_rgb pose from the views both cameras used.
+
+    Args:
+        rgb, thermal: the per-camera solutions (their used views and detections).
+        board: the board.
+        joint: after the fixed-intrinsics solve, refine intrinsics and pose together.
+        fix_k3: keep k3 fixed in the joint refinement.
+        baseline_m: fix |t| to this measured length (direction still solved).
+        tz_zero: constrain t_z = 0.
+        min_views: fewest common views.
+
+    Raises:
+        CalibrationError: If too few views have the board in both cameras, or OpenCV fails.
+        ValueError: If ``joint`` is combined with a constraint.
+    """
+    import cv2
+
+    if joint and (baseline_m is not None or tz_zero):
+        raise ValueError("joint refinement cannot be combined with a fixed baseline or t_z = 0")
+    names = sorted(set(rgb.used) & set(thermal.used))
+    if len(names) < min_views:
+        raise CalibrationError(
+            f"stereo: the board was found (and kept) in both cameras in {len(names)} view(s), "
+            f"at least {min_views} are needed; check that the rgb/thermal names match"
+        )
+    obj, p_rgb, p_th = _common_points(rgb, thermal, board, names)
+    K1, d1, K2, d2 = rgb.camera.K, rgb.camera.dist, thermal.camera.K, thermal.camera.dist
+    size = rgb.camera.size_wh  # only used by OpenCV for initialisation of intrinsics
+    try:
+        out = cv2.stereoCalibrateExtended(
+            obj, p_rgb, p_th, K1.copy(), d1.copy(), K2.copy(), d2.copy(), size, None, None,
+            flags=cv2.CALIB_FIX_INTRINSIC,
+        )
+    except cv2.error as err:
+        raise CalibrationError(f"OpenCV stereoCalibrate failed: {err.msg.strip()}") from err
+    rms, R, t, per_view = float(out[0]), out[5], out[6].ravel(), out[-1]
+    method = "fix-intrinsic"
+    cam_rgb, cam_th = rgb.camera, thermal.camera
+    constraints: dict[str, Any] = {}
+    if joint:
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | (cv2.CALIB_FIX_K3 if fix_k3 else 0)
+        try:
+            out = cv2.stereoCalibrateExtended(
+                obj, p_rgb, p_th, K1.copy(), d1.copy(), K2.copy(), d2.copy(), size, R.copy(), t.reshape(3, 1).copy(),
+                flags=flags,
+            )
+        except cv2.error as err:
+            raise CalibrationError(f"OpenCV stereoCalibrate (joint) failed: {err.msg.strip()}") from err
+        rms, R, t, per_view = float(out[0]), out[5], out[6].ravel(), out[-1]
+        cam_rgb = Camera(K=out[1], dist=out[2].ravel()[:5], size_wh=rgb.camera.size_wh)
+        cam_th = Camera(K=out[3], dist=out[4].ravel()[:5], size_wh=thermal.camera.size_wh)
+        method = "joint"
+    per_pair = {n: float(np.sqrt(np.mean(np.square(e)))) for n, e in zip(names, per_view, strict=True)}
+    if baseline_m is not None or tz_zero:
+        from sedift_data.calibration._constrained import solve_constrained
+
+        R, t, rms, per_pair = solve_constrained(
+            obj, p_rgb, p_th, rgb, thermal, names, R, t, baseline_m=baseline_m, tz_zero=tz_zero
+        )
+        method = "constrained"
+        constraints = {"baseline_m": baseline_m, "tz_zero": tz_zero}
+    Rs, ts = _relative_poses(rgb, thermal, names)
+    n = len(names)
+    spread = ts.std(axis=0, ddof=1) if n > 1 else np.full(3, np.nan)
+    angles = [_angle_deg(R_i @ R.T) for R_i in Rs]
+    # the per-view scatter misses what all views share: a principal-point error tilts R by
+    # about std(c)/f, so that term is added (it dominates for a low-resolution thermal camera)
+    pp_terms = [
+        (sol.std.get(c, 0.0) / f) ** 2
+        for sol in (rgb, thermal)
+        for c, f in (("cx", sol.camera.fx), ("cy", sol.camera.fy))
+    ]
+    rot_std = math.degrees(
+        math.sqrt((math.radians(float(np.sqrt(np.mean(np.square(angles))))) / math.sqrt(n)) ** 2 + sum(pp_terms))
+    )
+    return StereoSolution(
+        R=np.asarray(R, dtype=np.float64),
+        t=np.asarray(t, dtype=np.float64),
+        rms_px=float(rms),
+        per_view_px=per_pair,
+        used=names,
+        t_std_m=spread / math.sqrt(n),
+        t_spread_m=spread,
+        rotation_std_deg=rot_std,
+        method=method,
+        rgb=cam_rgb,
+        thermal=cam_th,
+        constraints=constraints,
+    )
