@@ -28,6 +28,7 @@ capture and the shard being written.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -57,7 +58,7 @@ from sedift_data.build._worker import (
     _WorkerSetup,
 )
 from sedift_data.build.config import MAX_EXIT_STATUS, BuildConfig, BuildSummary, weather_config
-from sedift_data.build.discover import CATEGORIES, discover_captures, read_labels
+from sedift_data.build.discover import CATEGORIES, CaptureRef, discover_captures, read_labels
 from sedift_data.build.rejects import REJECTS_NAME, Reject, write_rejects
 from sedift_data.build.splits import SPLIT_NAMES, assign_split
 from sedift_data.errors import (
@@ -325,6 +326,42 @@ def _attach_weather(
         client.close()
 
 
+def _cpu_count() -> int:
+    """Cores this process may use (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def _exclusive(out: Path) -> Iterator[None]:
+    """Hold ``DATA/.build/lock`` while building: a second build into the folder fails clearly.
+
+    The kernel drops the lock when the process dies (SIGKILL included), so a rerun after a kill
+    never finds a stale lock.
+    """
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    path = out / STATE_DIR / "lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a", encoding="utf-8") as fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise DatasetError(
+                "another build-dataset is writing this folder; wait for it to finish or stop it",
+                path=out,
+            ) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
 def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummary:
     """Build (or resume building) a dataset of registered RGB-thermal shards.
 
@@ -350,10 +387,23 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
     t0 = time.perf_counter()
     out = Path(config.out).resolve()
     rig = read_rig(config.rig)
-    rig_dict = rig.to_dict()
     labels = read_labels(config.labels) if config.labels else None
     refs = discover_captures(config.capture_dirs, labels=labels)
-    n_workers = int(config.workers or os.cpu_count() or 1)
+    out.mkdir(parents=True, exist_ok=True)
+    with _exclusive(out):
+        return _build(config, out=out, rig_dict=rig.to_dict(), refs=refs, progress=progress, t0=t0)
+
+
+def _build(
+    config: BuildConfig,
+    *,
+    out: Path,
+    rig_dict: dict[str, Any],
+    refs: Sequence[CaptureRef],
+    progress: bool,
+    t0: float,
+) -> BuildSummary:
+    n_workers = int(config.workers or _cpu_count())
     # never more processes than there can be tasks (scan chunks, or shards: one partial shard
     # per split and category at most); each costs about a second of imports to start
     most_tasks = max(
@@ -403,7 +453,6 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
         jobs = _plan_shards(config, rig_dict, items)
 
         # 3. build
-        out.mkdir(parents=True, exist_ok=True)
         _clean_stale(out, jobs)
         states: dict[str, dict[str, Any]] = {}
         todo = []

@@ -367,3 +367,15 @@ def test_plane_depth_is_applied_and_recorded(
     row_a = int(np.flatnonzero(a.meta["sha256"] == infinite.index[0])[0])
     row_b = int(np.flatnonzero(b.meta["sha256"] == infinite.index[0])[0])
     assert not np.allclose(a[row_a].thermal, b[row_b].thermal, equal_nan=True)
+
+
+def test_a_second_build_into_the_same_folder_is_refused(tmp_path: Path) -> None:
+    fcntl = pytest.importorskip("fcntl")
+    s = write_tiny_flir_session(tmp_path / "s", n_per_category=1, seed=14)
+    out = tmp_path / "d"
+    (out / ".build").mkdir(parents=True)
+    with open(out / ".build" / "lock", "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)  # what a running build holds
+        with pytest.raises(DatasetError, match="another build-dataset is writing this folder"):
+            build_dataset(_config(s, out))
+    assert build_dataset(_config(s, out)).total == s.n  # released: it runs
