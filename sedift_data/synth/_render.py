@@ -396,12 +396,16 @@ def _atlas() -> tuple[F32, F32, F32, F32]:
 _ATLAS: dict[str, tuple[F32, F32, F32, F32]] = {}
 
 
+_SKY_STEP = 4  # the sky is smooth: shade it on every 4th pixel and upsample
+
+
 def _sky_fields(rays: F32) -> tuple[F32, F32]:
-    """Per-pixel horizon mix and cloud noise of a ray grid (cached: rays are fixed per rig)."""
+    """Horizon mix and cloud noise on a coarse grid of a ray image (cached per ray image)."""
     key = (rays.shape, float(rays[0, 0, 0]), float(rays[-1, -1, 1]))
     cached = _SKY.get(key)
     if cached is None:
-        d = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+        coarse = rays[_SKY_STEP // 2 :: _SKY_STEP, _SKY_STEP // 2 :: _SKY_STEP]
+        d = coarse / np.linalg.norm(coarse, axis=-1, keepdims=True)
         up = np.clip(-d[..., 1], 0.0, 1.0)  # y down: -y is up
         mix = np.exp(-up * 5.0).astype(np.float32)
         tile = texture_tile("clouds", seed=7, beta=1.6, min_period_px=3.0)
@@ -418,9 +422,11 @@ _SKY: dict[tuple[object, ...], tuple[F32, F32]] = {}
 
 
 def _sky_colour(scene: Scene, rays: F32, cloudiness: float) -> F32:
-    """(H, W, 3) sky colour of a ray grid: zenith-to-horizon gradient and clouds."""
+    """(H, W, 3) sky colour of a ray image: zenith-to-horizon gradient and clouds."""
+    import cv2
+
     mix, n = _sky_fields(rays)
-    shift = int(float(scene.sky_colour[0]) * 997.0) % 97
+    shift = int(float(scene.sky_colour[0]) * 997.0) % 23
     n = np.roll(n, shift, axis=1)
     horizon = np.array([0.82, 0.86, 0.92], dtype=np.float32)
     zen = scene.sky_colour.astype(np.float32)
@@ -430,7 +436,8 @@ def _sky_colour(scene: Scene, rays: F32, cloudiness: float) -> F32:
     out = a[..., None] * zen
     out += b[..., None] * horizon
     out += (np.float32(0.9) * clouds)[..., None]
-    return out
+    h, w = rays.shape[:2]
+    return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def shade_visible(scene: Scene, hits: Hits, rays: F32, *, exposure: float, cloudiness: float,
@@ -445,8 +452,8 @@ def shade_visible(scene: Scene, hits: Hits, rays: F32, *, exposure: float, cloud
         return _sky_colour(scene, rays, cloudiness)
     q = np.maximum(hits.quad, 0).astype(np.intp)
     u, v = hits.u, hits.v
-    mat, du, dv = qt.materials_at(q.ravel(), u.ravel(), v.ravel())
-    mat = mat.reshape(h, w)
+    mat8, du, dv = qt.materials_at(q.ravel(), u.ravel(), v.ravel())
+    mat = mat8.reshape(h, w).astype(np.intp)
     atlas, x0, texel, contrast = _atlas()
     size = np.float32(_TILE)
     inv = np.float32(1.0) / texel

@@ -8,6 +8,7 @@ pitch, roll and yaw, so the ground is a plane below the camera and near objects 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -55,7 +56,7 @@ class Quad:
     tex_offset: tuple[float, float] = (0.0, 0.0)
     windows: tuple[float, float, float, float, float, float, float, float] | None = None
 
-    @property
+    @functools.cached_property
     def normal(self) -> F64:
         """Unit normal ``e1 x e2``."""
         n = np.cross(self.e1, self.e2)

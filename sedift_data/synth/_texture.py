@@ -36,11 +36,14 @@ def value_noise(u: npt.ArrayLike, v: npt.ArrayLike, scale: float,
     fx = fx * fx * (3 - 2 * fx)
     fy = fy * fy * (3 - 2 * fy)
     i0 = xf.astype(np.int32) & 255
-    j0 = yf.astype(np.int32) & 255
-    i1, j1 = (i0 + 1) & 255, (j0 + 1) & 255
-    t = _table()
-    top = t[j0, i0] + fx * (t[j0, i1] - t[j0, i0])
-    bot = t[j1, i0] + fx * (t[j1, i1] - t[j1, i0])
+    j0 = (yf.astype(np.int32) & 255) << 8
+    i1 = (i0 + 1) & 255
+    j1 = (j0 + 256) & 0xFF00
+    t = _table().reshape(-1)
+    a, b = np.take(t, j0 | i0), np.take(t, j0 | i1)
+    c, d = np.take(t, j1 | i0), np.take(t, j1 | i1)
+    top = a + fx * (b - a)
+    bot = c + fx * (d - c)
     return (top + fy * (bot - top)).astype(np.float32)
 
 
