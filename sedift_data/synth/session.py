@@ -5,7 +5,7 @@ Layout of ``OUT`` (``layout="flir"``)::
     OUT/truth.json                 the rig, site, board, every capture's truth (docs/synth.md)
     OUT/weather.csv                time_utc,temp_c hourly (UTC, Z), 3 days before to the end
     OUT/boards/board_NNN.jpg       heated-chessboard views (FLIR radiometric JPEGs)
-    OUT/captures/<category>/synth_NNNN.jpg    urban, nature, object scene captures
+    OUT/captures/<category>/<category>_NNNN.jpg    urban, nature, object scene captures
 
 ``layout="paired"`` writes each of those folders as a paired layout instead
 (``rgb/NAME.jpg`` 1080x1440, ``thermal/NAME.tiff`` 120x160 uint16 counts, ``pairs.csv``).
@@ -232,8 +232,11 @@ def _plan(config: SynthConfig, tz_name: str) -> tuple[list[dict[str, Any]], list
                        "alt_m": config.alt_m})
     for k, job in enumerate(boards):
         job.update(index=k, name=f"board_{k:03d}")
+    per_category: dict[str, int] = {}
     for k, job in enumerate(captures):
-        job.update(index=k, name=f"synth_{k:04d}")
+        n = per_category.get(job["category"], 0)
+        per_category[job["category"]] = n + 1
+        job.update(index=k, name=f"{job['category']}_{n:04d}")
     return boards, captures
 
 

@@ -45,7 +45,10 @@ def test_layout_and_summary(session) -> None:  # type: ignore[no-untyped-def]
     assert set(cats) == {"urban", "nature", "object"}
     for c in truth["captures"]:
         assert c["file"] == f"captures/{c['category']}/{c['name']}.jpg"
+        assert c["name"].startswith(c["category"] + "_")
         assert (out / c["file"]).is_file()
+    for cat in ("urban", "nature", "object"):  # a stable first file per category (make demo)
+        assert (out / "captures" / cat / f"{cat}_0000.jpg").is_file()
     assert len(result.files) == 7 and all(p.is_file() for p in result.files)
     times = [c["time_utc"] for c in truth["captures"]]
     assert times == sorted(times)
