@@ -365,8 +365,11 @@ def compute_maps(
     valid = _rotate(valid_s, rotation)
     nn_map, _ = cv2.convertMaps(tmx, tmy, cv2.CV_16SC2, nninterpolation=True)
 
+    # every 97th pixel plus the four corners (where the bound of a pinhole grid peaks)
+    corner_idx = [0, w_s - 1, (h_s - 1) * w_s, h_s * w_s - 1]
+    sub = np.unique(np.r_[np.arange(0, h_s * w_s, 97), corner_idx])
     parallax_px = _parallax_bound_px(
-        rays[::97], therm_xy[::97], R, t, K_t, dist_t, out_K, min_depth_m=min_depth_m
+        rays[sub], therm_xy[sub], R, t, K_t, dist_t, out_K, min_depth_m=min_depth_m
     )
 
     maps = RegistrationMaps(
