@@ -40,6 +40,8 @@ Layout = Literal["flir", "paired"]
 
 MIN_POINTS = 24
 _CELL_ORDER = (4, 0, 8, 2, 6, 1, 7, 3, 5)  # centre, corners, then edges
+BOARD_DISTANCE_M = (0.5, 1.6)
+BOARD_TILT_DEG = (15.0, 40.0)
 FAR_M = 10.0
 SMOOTH_TOL_K = 0.05  # a sample point's blurred noise-free value is within this of its truth
 
@@ -217,6 +219,58 @@ def _sample_points(rig: TrueRig, scene: Scene, thermal: ThermalRender,
     return chosen
 
 
+def board_pose(
+    rig: TrueRig,
+    board: BoardSpec,
+    rng: np.random.Generator,
+    *,
+    index: int,
+    distance_m: tuple[float, float] = BOARD_DISTANCE_M,
+    tilt_deg: tuple[float, float] = BOARD_TILT_DEG,
+) -> tuple[Scene, F64, F64, float, float]:
+    """A board pose for view ``index`` that keeps the whole board inside both images.
+
+    The board centre is aimed at cell ``index mod 9`` of a 3x3 grid over the thermal image
+    (centre first, then corners, then edges), so a handful of views covers the frame.
+
+    Returns:
+        ``(scene, R_board, t_board, distance_m, tilt_rad)``.
+    """
+    cols, rows = board.inner_corners
+    s = board.square_m
+    pad = (1 + board.margin_squares) * s
+    outline = np.array([[-pad, -pad, 0], [(cols - 1) * s + pad, -pad, 0],
+                        [(cols - 1) * s + pad, (rows - 1) * s + pad, 0],
+                        [-pad, (rows - 1) * s + pad, 0]])
+    # stratify the board centre over a 3x3 grid of the thermal image (view k -> cell k mod 9)
+    # so that a handful of views already covers the corners, where distortion shows most
+    tw, th_h = rig.thermal_stored.size_wh
+    cell = _CELL_ORDER[index % 9]
+    for attempt in range(2000):
+        jitter = 1.0 if attempt < 1500 else 0.0  # fall back to the cell centre
+        gx = (cell % 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
+        gy = (cell // 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
+        # cells at the border aim the board centre further out (it still has to fit)
+        px = np.array([[gx, gy]]) * (tw - 1, th_h - 1)
+        n = rig.thermal_stored.undistort_normalized(px)[0]
+        d_rgb = rig.R.T @ np.array([n[0], n[1], 1.0])
+        distance = float(rng.uniform(*distance_m))
+        tilt = math.radians(float(rng.uniform(*tilt_deg)))
+        direction = (float(d_rgb[0] / d_rgb[2]), float(d_rgb[1] / d_rgb[2]))
+        scene, R_b, t_b = make_board_scene(rng, board, distance_m=distance, tilt_rad=tilt,
+                                           direction=direction)
+        corners = outline @ R_b.T + t_b
+        if np.any(corners[:, 2] <= 0.1):
+            continue
+        if _inside(rig.rgb.project(corners), rig.rgb.size_wh, 20.0) and _inside(
+                rig.thermal_stored.project(rig.rgb_to_thermal_frame(corners)),
+                rig.thermal_stored.size_wh, 4.0):
+            break
+    else:  # pragma: no cover - the sampler always finds a pose for this rig
+        raise RuntimeError("no board pose fits both images")
+    return scene, R_b, t_b, distance, tilt
+
+
 def render_board_view(
     renderer: RigRenderer,
     board: BoardSpec,
@@ -239,38 +293,7 @@ def render_board_view(
     rig = renderer.rig
     cam_th = rig.thermal_stored if layout == "flir" else rig.thermal_native
     obj = board.object_points()
-    cols, rows = board.inner_corners
-    s = board.square_m
-    pad = (1 + board.margin_squares) * s
-    outline = np.array([[-pad, -pad, 0], [(cols - 1) * s + pad, -pad, 0],
-                        [(cols - 1) * s + pad, (rows - 1) * s + pad, 0],
-                        [-pad, (rows - 1) * s + pad, 0]])
-    # stratify the board centre over a 3x3 grid of the thermal image (view k -> cell k mod 9)
-    # so that a handful of views already covers the corners, where distortion shows most
-    tw, th_h = rig.thermal_stored.size_wh
-    cell = _CELL_ORDER[index % 9]
-    for attempt in range(2000):
-        jitter = 1.0 if attempt < 1500 else 0.0  # fall back to the cell centre
-        gx = (cell % 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
-        gy = (cell // 3 + 0.5 + jitter * float(rng.uniform(-0.5, 0.5))) / 3
-        # cells at the border aim the board centre further out (it still has to fit)
-        px = np.array([[gx, gy]]) * (tw - 1, th_h - 1)
-        n = rig.thermal_stored.undistort_normalized(px)[0]
-        d_rgb = rig.R.T @ np.array([n[0], n[1], 1.0])
-        distance = float(rng.uniform(0.5, 1.6))
-        tilt = math.radians(float(rng.uniform(15.0, 40.0)))
-        direction = (float(d_rgb[0] / d_rgb[2]), float(d_rgb[1] / d_rgb[2]))
-        scene, R_b, t_b = make_board_scene(rng, board, distance_m=distance, tilt_rad=tilt,
-                                           direction=direction)
-        corners = outline @ R_b.T + t_b
-        if np.any(corners[:, 2] <= 0.1):
-            continue
-        if _inside(rig.rgb.project(corners), rig.rgb.size_wh, 20.0) and _inside(
-                rig.thermal_stored.project(rig.rgb_to_thermal_frame(corners)),
-                rig.thermal_stored.size_wh, 4.0):
-            break
-    else:  # pragma: no cover - the sampler always finds a pose for this rig
-        raise RuntimeError("no board pose fits both images")
+    scene, R_b, t_b, distance, tilt = board_pose(rig, board, rng, index=index)
     visible = renderer.render_visible(scene, exposure=float(rng.uniform(0.85, 1.05)),
                                       cloudiness=0.0, rng=rng, board=board)
     terms = {"facade": (air_c + float(rng.normal(0.0, 0.3)), 0.0), "board": (air_c, 0.0),
