@@ -182,7 +182,7 @@ def main() -> None:
             )
             print(
                 f"| {width} | {size[0]}x{size[1]} | {batch} | {loss} | {'on' if amp else 'off'}"
-                f" | {sec:.3f} | {batch / sec:.1f} |",
+                f" | {sec:.3f} | {batch / sec:.3g} |",
                 flush=True,
             )
 
