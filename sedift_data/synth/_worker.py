@@ -72,20 +72,30 @@ def _f32(x: float) -> float:
     return float(np.float32(x))
 
 
-def radiometric_params(*, air_c: float, distance_m: float) -> Any:
-    """The capture's RadiometricParams (float32-exact, so the file holds them unchanged)."""
+def radiometric_params(*, air_c: float, distance_m: float, float32_exact: bool = True) -> Any:
+    """The capture's RadiometricParams.
+
+    Args:
+        air_c: Air temperature (°C): reflected, atmospheric and window temperature.
+        distance_m: Object distance (rounded to 0.1 m).
+        float32_exact: Round every value to float32 (what a FLIR record stores), so a file
+            reads back with exactly the parameters its counts were made with; the paired
+            layout's CSV keeps the plain decimal values.
+    """
     from sedift_data.radiometry import RadiometricParams
     from sedift_data.synth.session import EMISSIVITY, PLANCK, RELATIVE_HUMIDITY
 
+    f = _f32 if float32_exact else float
+    air = round(air_c, 2)
     return RadiometricParams(
-        **{k: _f32(v) if k != "planck_o" else v for k, v in PLANCK.items()},
-        emissivity=_f32(EMISSIVITY),
-        object_distance_m=_f32(round(distance_m, 1)),
-        reflected_temp_c=_f32(round(air_c, 2)),
-        atmospheric_temp_c=_f32(round(air_c, 2)),
-        ir_window_temp_c=_f32(round(air_c, 2)),
+        **{k: f(v) for k, v in PLANCK.items()},
+        emissivity=f(EMISSIVITY),
+        object_distance_m=f(round(distance_m, 1)),
+        reflected_temp_c=f(air),
+        atmospheric_temp_c=f(air),
+        ir_window_temp_c=f(air),
         ir_window_transmission=1.0,
-        relative_humidity=_f32(RELATIVE_HUMIDITY),
+        relative_humidity=f(RELATIVE_HUMIDITY),
     )
 
 
@@ -170,7 +180,7 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
         air = cap.truth["air_temp_c"]
         pts = [p["depth_m"] for p in cap.truth["points"]]
         distance = float(np.median(pts)) if pts else 10.0
-    params = radiometric_params(air_c=air, distance_m=distance)
+    params = radiometric_params(air_c=air, distance_m=distance, float32_exact=layout == "flir")
     position = Position(job["lat"], job["lon"], job["alt_m"])
     th = rig.thermal_native
     fov = math.degrees(2 * math.atan(th.height / 2 / th.K[1, 1]))
@@ -206,7 +216,7 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
         stamp = local.strftime("%Y-%m-%dT%H:%M:%S") + f"{sign}{abs(tz) // 60:02d}:{abs(tz) % 60:02d}"
         record["pairs_row"] = {"name": job["name"], "time_utc": stamp, "lat": repr(job["lat"]),
                                "lon": repr(job["lon"]), "alt_m": f"{job['alt_m']:.2f}",
-                               **{k: repr(v) for k, v in params.to_dict().items()},
+                               **{k: f"{v:.10g}" for k, v in params.to_dict().items()},
                                "camera_model": camera.model, "camera_serial": camera.serial}
     local = (t + timedelta(minutes=tz)).replace(tzinfo=timezone(timedelta(minutes=tz)))
     record.update(
