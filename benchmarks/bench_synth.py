@@ -44,31 +44,38 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
     hist = np.linspace(2.0, 9.0, 72)
     when = datetime(2024, 3, 4, 11, 0, tzinfo=UTC)
     terms = material_terms(hist, time_utc=when, lat=52.37, lon=9.73, clearness=0.7)
-    rows: list[tuple[str, float, float]] = [("renderer set-up (rays, once per process)",
-                                             init_ms, init_ms)]
+    rows: list[tuple[str, float, float]] = [
+        ("renderer set-up (rays, once per process)", init_ms, init_ms)
+    ]
     with tempfile.TemporaryDirectory() as tmp:
         for category in ("urban", "nature", "object"):
             scene = make_scene(category, np.random.default_rng(7))  # type: ignore[arg-type]
             rng = np.random.default_rng(1)
             hits = renderer.cast_rgb(scene)
             thermal = renderer.render_thermal(scene, terms, air_c=9.0, noise_k=0.07, rng=rng)
-            visible = renderer.render_visible(scene, exposure=1.0, cloudiness=0.3, rng=rng,
-                                              hits=hits)
+            visible = renderer.render_visible(
+                scene, exposure=1.0, cloudiness=0.3, rng=rng, hits=hits
+            )
             params = radiometric_params(air_c=9.0, distance_m=10.0)
             raw = temp_c_to_raw(thermal.stored, params, as_uint16=True)
             stages: dict[str, Callable[[], object]] = {
                 "cast rgb 1080x1440": lambda s=scene: renderer.cast_rgb(s),
                 "shade visible": lambda s=scene, h=hits: shade_visible(
-                    s, h, renderer.rgb_rays, exposure=1.0, cloudiness=0.3),
-                "thermal field (cast 480x640, model, blur, noise, 4x)":
-                    lambda s=scene: renderer.render_thermal(s, terms, air_c=9.0, noise_k=0.07,
-                                                            rng=np.random.default_rng(2)),
+                    s, h, renderer.rgb_rays, exposure=1.0, cloudiness=0.3
+                ),
+                "thermal field (cast 480x640, model, blur, noise, 4x)": lambda s=scene: (
+                    renderer.render_thermal(
+                        s, terms, air_c=9.0, noise_k=0.07, rng=np.random.default_rng(2)
+                    )
+                ),
                 "truth points": lambda s=scene, th=thermal: _sample_points(
-                    rig, s, th, terms, air_c=9.0, layout="flir", rng=np.random.default_rng(3)),
-                "write FLIR JPEG (encode visible, raw PNG, render)":
-                    lambda v=visible, r=raw: write_flir_jpeg(
-                        pathlib.Path(tmp) / "x.jpg", raw=r, params=params, visible=v,
-                        time_utc=when),
+                    rig, s, th, terms, air_c=9.0, layout="flir", rng=np.random.default_rng(3)
+                ),
+                "write FLIR JPEG (encode visible, raw PNG, render)": lambda v=visible, r=raw, p=params: (
+                    write_flir_jpeg(
+                        pathlib.Path(tmp) / "x.jpg", raw=r, params=p, visible=v, time_utc=when
+                    )
+                ),
             }
             for name, fn in stages.items():
                 fn()
@@ -78,8 +85,13 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
                     fn()
                     cpu.append(time.process_time() - c0)
                     wall.append(time.perf_counter() - w0)
-                rows.append((f"{category}: {name}", statistics.median(cpu) * 1e3,
-                             statistics.median(wall) * 1e3))
+                rows.append(
+                    (
+                        f"{category}: {name}",
+                        statistics.median(cpu) * 1e3,
+                        statistics.median(wall) * 1e3,
+                    )
+                )
     return rows
 
 
@@ -101,14 +113,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "session"
         t0 = time.perf_counter()
-        res = synth_session(out, SynthConfig(captures=args.captures, boards=args.boards,
-                                             workers=args.workers), progress=False)
+        res = synth_session(
+            out,
+            SynthConfig(captures=args.captures, boards=args.boards, workers=args.workers),
+            progress=False,
+        )
         wall = time.perf_counter() - t0
         size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
     n = res.n_captures + res.n_boards
     print("\n| session | workers | wall s | s per file | MB written |\n|---|---|---|---|---|")
-    print(f"| {res.n_captures} captures + {res.n_boards} boards | {args.workers} | {wall:.1f} | "
-          f"{wall / n:.3f} | {size:.0f} |")
+    print(
+        f"| {res.n_captures} captures + {res.n_boards} boards | {args.workers} | {wall:.1f} | "
+        f"{wall / n:.3f} | {size:.0f} |"
+    )
 
 
 if __name__ == "__main__":

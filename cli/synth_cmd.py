@@ -18,29 +18,75 @@ def _site(value: str) -> tuple[float, float]:
 
 @click.command()
 @click.argument("out", type=click.Path(path_type=pathlib.Path, file_okay=False))
-@click.option("--captures", default=24, show_default=True, type=click.IntRange(min=0),
-              help="Scene captures to render, spread evenly over urban, nature and object.")
-@click.option("--boards", default=15, show_default=True, type=click.IntRange(min=0),
-              help="Heated-chessboard views (for calibrating the rig) to render.")
-@click.option("--seed", default=0, show_default=True, type=int,
-              help="Seed of the rig, scenes, weather and noise; the same seed gives the same "
-                   "files.")
-@click.option("--start", default="2024-03-01", show_default=True,
-              type=click.DateTime(formats=["%Y-%m-%d"]),
-              help="First (local) day of the session.")
-@click.option("--days", default=7, show_default=True, type=click.IntRange(min=1),
-              help="Days the captures are spread over (local daytime 07:30-18:30).")
-@click.option("--site", default="52.37,9.73", show_default=True,
-              help="Site position LAT,LON in signed degrees (time zone from the position).")
-@click.option("--layout", type=click.Choice(["flir", "paired"]), default="flir",
-              show_default=True,
-              help="flir: FLIR One Pro radiometric JPEGs; paired: rgb/*.jpg + thermal/*.tiff "
-                   "(native 160x120 counts) + pairs.csv per folder.")
-@click.option("--workers", default=0, show_default=True, type=click.IntRange(min=0),
-              help="Worker processes (0 = one per CPU core).")
+@click.option(
+    "--captures",
+    default=24,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Scene captures to render, spread evenly over urban, nature and object.",
+)
+@click.option(
+    "--boards",
+    default=15,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Heated-chessboard views (for calibrating the rig) to render.",
+)
+@click.option(
+    "--seed",
+    default=0,
+    show_default=True,
+    type=int,
+    help="Seed of the rig, scenes, weather and noise; the same seed gives the same files.",
+)
+@click.option(
+    "--start",
+    default="2024-03-01",
+    show_default=True,
+    type=click.DateTime(formats=["%Y-%m-%d"]),
+    help="First (local) day of the session.",
+)
+@click.option(
+    "--days",
+    default=7,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="Days the captures are spread over (local daytime 07:30-18:30).",
+)
+@click.option(
+    "--site",
+    default="52.37,9.73",
+    show_default=True,
+    help="Site position LAT,LON in signed degrees (time zone from the position).",
+)
+@click.option(
+    "--layout",
+    type=click.Choice(["flir", "paired"]),
+    default="flir",
+    show_default=True,
+    help="flir: FLIR One Pro radiometric JPEGs; paired: rgb/*.jpg + thermal/*.tiff "
+    "(native 160x120 counts) + pairs.csv per folder.",
+)
+@click.option(
+    "--workers",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Worker processes (0 = one per CPU core).",
+)
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def synth(out: pathlib.Path, captures: int, boards: int, seed: int, start: dt.datetime,
-          days: int, site: str, layout: str, workers: int, quiet: bool) -> None:
+def synth(
+    out: pathlib.Path,
+    captures: int,
+    boards: int,
+    seed: int,
+    start: dt.datetime,
+    days: int,
+    site: str,
+    layout: str,
+    workers: int,
+    quiet: bool,
+) -> None:
     """Write a synthetic FLIR One Pro session with known truth into OUT.
 
     OUT gets truth.json (the true rig, site, board and per capture the depth range and
@@ -53,9 +99,17 @@ def synth(out: pathlib.Path, captures: int, boards: int, seed: int, start: dt.da
 
     lat, lon = _site(site)
     try:
-        config = SynthConfig(captures=captures, boards=boards, seed=seed, start=start.date(),
-                             days=days, lat=lat, lon=lon, layout=layout,  # type: ignore[arg-type]
-                             workers=workers)
+        config = SynthConfig(
+            captures=captures,
+            boards=boards,
+            seed=seed,
+            start=start.date(),
+            days=days,
+            lat=lat,
+            lon=lon,
+            layout=layout,  # type: ignore[arg-type]
+            workers=workers,
+        )
     except ValueError as err:
         raise click.UsageError(str(err)) from None
     result = synth_session(out, config, progress=not quiet)
@@ -64,8 +118,10 @@ def synth(out: pathlib.Path, captures: int, boards: int, seed: int, start: dt.da
     click.echo(f"captures  {result.n_captures} ({cats})")
     click.echo(f"boards    {result.n_boards}")
     if result.first_utc is not None and result.last_utc is not None:
-        click.echo(f"time      {result.first_utc:%Y-%m-%d %H:%M}Z .. "
-                   f"{result.last_utc:%Y-%m-%d %H:%M}Z ({result.extra.get('timezone')})")
+        click.echo(
+            f"time      {result.first_utc:%Y-%m-%d %H:%M}Z .. "
+            f"{result.last_utc:%Y-%m-%d %H:%M}Z ({result.extra.get('timezone')})"
+        )
     if result.depth_range_m is not None:
         lo, hi = result.depth_range_m
         click.echo(f"depth     {lo:.1f} .. {hi:.1f} m")

@@ -116,8 +116,9 @@ def render_scene_thermal(
     r = RigRenderer(rig) if renderer is None else renderer
     hist = np.asarray(history_c, dtype=np.float64)
     terms = material_terms(hist, time_utc=time_utc, lat=lat, lon=lon, clearness=clearness)
-    return r.render_thermal(scene, terms, air_c=float(hist[-1]), noise_k=noise_k,
-                            rng=np.random.default_rng(seed))
+    return r.render_thermal(
+        scene, terms, air_c=float(hist[-1]), noise_k=noise_k, rng=np.random.default_rng(seed)
+    )
 
 
 def _exposure(sun: float) -> float:
@@ -147,13 +148,13 @@ def render_scene_capture(
     terms = material_terms(hist, time_utc=time_utc, lat=lat, lon=lon, clearness=clearness)
     sun = solar_irradiance(time_utc, lat, lon, clearness)
     rgb_hits = renderer.cast_rgb(scene)
-    visible = renderer.render_visible(scene, exposure=_exposure(sun), cloudiness=1 - clearness,
-                                      rng=rng, hits=rgb_hits)
+    visible = renderer.render_visible(
+        scene, exposure=_exposure(sun), cloudiness=1 - clearness, rng=rng, hits=rgb_hits
+    )
     air = float(hist[-1])
     thermal = renderer.render_thermal(scene, terms, air_c=air, noise_k=noise_k, rng=rng)
     finite = rgb_hits.depth[np.isfinite(rgb_hits.depth)]
-    points = _sample_points(renderer.rig, scene, thermal, terms, air_c=air, layout=layout,
-                            rng=rng)
+    points = _sample_points(renderer.rig, scene, thermal, terms, air_c=air, layout=layout, rng=rng)
     truth = {
         "depth_range_m": [round(float(finite.min()), 3), round(float(finite.max()), 3)],
         "sky_fraction": round(float(1.0 - finite.size / rgb_hits.depth.size), 4),
@@ -164,9 +165,16 @@ def render_scene_capture(
     return RenderedCapture(visible=visible, thermal=thermal, truth=truth)
 
 
-def _sample_points(rig: TrueRig, scene: Scene, thermal: ThermalRender,
-                   terms: dict[str, tuple[float, float]], *, air_c: float, layout: Layout,
-                   rng: np.random.Generator) -> list[dict[str, Any]]:
+def _sample_points(
+    rig: TrueRig,
+    scene: Scene,
+    thermal: ThermalRender,
+    terms: dict[str, tuple[float, float]],
+    *,
+    air_c: float,
+    layout: Layout,
+    rng: np.random.Generator,
+) -> list[dict[str, Any]]:
     """Scene points seen by both cameras, in smooth thermal regions, several beyond 10 m."""
     cam_th = rig.thermal_stored if layout == "flir" else rig.thermal_native
     clean = thermal.stored_clean if layout == "flir" else thermal.native_clean
@@ -191,11 +199,13 @@ def _sample_points(rig: TrueRig, scene: Scene, thermal: ThermalRender,
         idx = np.nonzero(ok)[0]
         if len(idx) == 0:
             continue
-        temp = point_temperature(scene, hits.quad[idx], hits.u[idx], hits.v[idx], terms,
-                                 air_c=air_c)
+        temp = point_temperature(
+            scene, hits.quad[idx], hits.u[idx], hits.v[idx], terms, air_c=air_c
+        )
         smooth = np.abs(sample_bilinear(clean, txy[idx]) - temp) < SMOOTH_TOL_K
-        mats = quad_table(scene).materials_at(hits.quad[idx].astype(np.int64), hits.u[idx],
-                                              hits.v[idx])[0]
+        mats = quad_table(scene).materials_at(
+            hits.quad[idx].astype(np.int64), hits.u[idx], hits.v[idx]
+        )[0]
         # the stored point (micrometres) is the truth; its pixels are its exact projections
         xyz_r = np.round(xyz[idx], 6)
         xy_r = rig.rgb.project(xyz_r)
@@ -239,9 +249,14 @@ def board_pose(
     cols, rows = board.inner_corners
     s = board.square_m
     pad = (1 + board.margin_squares) * s
-    outline = np.array([[-pad, -pad, 0], [(cols - 1) * s + pad, -pad, 0],
-                        [(cols - 1) * s + pad, (rows - 1) * s + pad, 0],
-                        [-pad, (rows - 1) * s + pad, 0]])
+    outline = np.array(
+        [
+            [-pad, -pad, 0],
+            [(cols - 1) * s + pad, -pad, 0],
+            [(cols - 1) * s + pad, (rows - 1) * s + pad, 0],
+            [-pad, (rows - 1) * s + pad, 0],
+        ]
+    )
     # stratify the board centre over a 3x3 grid of the thermal image (view k -> cell k mod 9)
     # so that a handful of views already covers the corners, where distortion shows most
     tw, th_h = rig.thermal_stored.size_wh
@@ -257,14 +272,17 @@ def board_pose(
         distance = float(rng.uniform(*distance_m))
         tilt = math.radians(float(rng.uniform(*tilt_deg)))
         direction = (float(d_rgb[0] / d_rgb[2]), float(d_rgb[1] / d_rgb[2]))
-        scene, R_b, t_b = make_board_scene(rng, board, distance_m=distance, tilt_rad=tilt,
-                                           direction=direction)
+        scene, R_b, t_b = make_board_scene(
+            rng, board, distance_m=distance, tilt_rad=tilt, direction=direction
+        )
         corners = outline @ R_b.T + t_b
         if np.any(corners[:, 2] <= 0.1):
             continue
         if _inside(rig.rgb.project(corners), rig.rgb.size_wh, 20.0) and _inside(
-                rig.thermal_stored.project(rig.rgb_to_thermal_frame(corners)),
-                rig.thermal_stored.size_wh, 4.0):
+            rig.thermal_stored.project(rig.rgb_to_thermal_frame(corners)),
+            rig.thermal_stored.size_wh,
+            4.0,
+        ):
             break
     else:  # pragma: no cover - the sampler always finds a pose for this rig
         raise RuntimeError("no board pose fits both images")
@@ -294,12 +312,17 @@ def render_board_view(
     cam_th = rig.thermal_stored if layout == "flir" else rig.thermal_native
     obj = board.object_points()
     scene, R_b, t_b, distance, tilt = board_pose(rig, board, rng, index=index)
-    visible = renderer.render_visible(scene, exposure=float(rng.uniform(0.85, 1.05)),
-                                      cloudiness=0.0, rng=rng, board=board)
-    terms = {"facade": (air_c + float(rng.normal(0.0, 0.3)), 0.0), "board": (air_c, 0.0),
-             "sky": (air_c, 0.0)}
-    thermal = renderer.render_thermal(scene, terms, air_c=air_c, noise_k=noise_k, rng=rng,
-                                      board=board)
+    visible = renderer.render_visible(
+        scene, exposure=float(rng.uniform(0.85, 1.05)), cloudiness=0.0, rng=rng, board=board
+    )
+    terms = {
+        "facade": (air_c + float(rng.normal(0.0, 0.3)), 0.0),
+        "board": (air_c, 0.0),
+        "sky": (air_c, 0.0),
+    }
+    thermal = renderer.render_thermal(
+        scene, terms, air_c=air_c, noise_k=noise_k, rng=rng, board=board
+    )
     X = obj @ R_b.T + t_b
     truth = {
         "distance_m": round(distance, 4),
@@ -315,5 +338,11 @@ def render_board_view(
 
 def _inside(xy: F64, size_wh: tuple[int, int], margin: float) -> bool:
     w, h = size_wh
-    return bool(np.all((xy[:, 0] >= margin) & (xy[:, 0] <= w - 1 - margin)
-                       & (xy[:, 1] >= margin) & (xy[:, 1] <= h - 1 - margin)))
+    return bool(
+        np.all(
+            (xy[:, 0] >= margin)
+            & (xy[:, 0] <= w - 1 - margin)
+            & (xy[:, 1] >= margin)
+            & (xy[:, 1] <= h - 1 - margin)
+        )
+    )

@@ -161,8 +161,12 @@ class PinholeCamera:
                 ]
             )
             n = self.undistort_normalized(border)
-            ext = (float(n[:, 0].min()), float(n[:, 0].max()), float(n[:, 1].min()),
-                   float(n[:, 1].max()))
+            ext = (
+                float(n[:, 0].min()),
+                float(n[:, 0].max()),
+                float(n[:, 1].min()),
+                float(n[:, 1].max()),
+            )
             self._cache["extent"] = ext
         return ext  # type: ignore[no-any-return]
 
@@ -297,8 +301,11 @@ def make_true_rig(seed: int) -> TrueRig:
     rvec = np.radians(rng.uniform(0.15, 0.45, size=3) * rng.choice([-1.0, 1.0], size=3))
     R, _ = cv2.Rodrigues(rvec.reshape(3, 1))
     t = np.array(
-        [0.0112 * (1.0 + 0.05 * rng.uniform(-1, 1)), 0.0006 * rng.uniform(-1, 1),
-         0.0004 * rng.uniform(-1, 1)]
+        [
+            0.0112 * (1.0 + 0.05 * rng.uniform(-1, 1)),
+            0.0006 * rng.uniform(-1, 1),
+            0.0004 * rng.uniform(-1, 1),
+        ]
     )
     return TrueRig(
         rgb=PinholeCamera(K=K_rgb, dist=dist_rgb, size_wh=(1080, 1440)),

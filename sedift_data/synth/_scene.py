@@ -121,8 +121,7 @@ class Scene:
     quads: tuple[Quad, ...]
     sky_colour: F64
     board: int | None = None
-    cache: dict[str, object] = dataclasses.field(default_factory=dict, repr=False,
-                                                 compare=False)
+    cache: dict[str, object] = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
 
 def _rot_x(a: float) -> F64:
@@ -145,13 +144,25 @@ _Y = np.array([0.0, 1.0, 0.0])
 _Z = np.array([0.0, 0.0, 1.0])
 
 _PALETTES: dict[str, list[tuple[float, float, float]]] = {
-    "facade": [(0.72, 0.66, 0.58), (0.62, 0.36, 0.28), (0.80, 0.78, 0.72), (0.55, 0.55, 0.55),
-               (0.75, 0.62, 0.42), (0.45, 0.30, 0.24)],
+    "facade": [
+        (0.72, 0.66, 0.58),
+        (0.62, 0.36, 0.28),
+        (0.80, 0.78, 0.72),
+        (0.55, 0.55, 0.55),
+        (0.75, 0.62, 0.42),
+        (0.45, 0.30, 0.24),
+    ],
     "glass": [(0.16, 0.21, 0.28), (0.22, 0.26, 0.30), (0.12, 0.16, 0.20)],
     "asphalt": [(0.30, 0.30, 0.31), (0.36, 0.35, 0.34), (0.25, 0.25, 0.27)],
     "vegetation": [(0.18, 0.36, 0.12), (0.25, 0.42, 0.16), (0.14, 0.28, 0.10), (0.32, 0.40, 0.15)],
-    "car": [(0.70, 0.08, 0.06), (0.08, 0.18, 0.55), (0.75, 0.76, 0.78), (0.06, 0.06, 0.07),
-            (0.90, 0.90, 0.88), (0.20, 0.35, 0.25)],
+    "car": [
+        (0.70, 0.08, 0.06),
+        (0.08, 0.18, 0.55),
+        (0.75, 0.76, 0.78),
+        (0.06, 0.06, 0.07),
+        (0.90, 0.90, 0.88),
+        (0.20, 0.35, 0.25),
+    ],
 }
 
 
@@ -200,8 +211,15 @@ class _Builder:
         )
         return len(self.quads) - 1
 
-    def box(self, centre: F64, size: tuple[float, float, float], material: str, *,
-            yaw: float = 0.0, colour: F64 | None = None) -> None:
+    def box(
+        self,
+        centre: F64,
+        size: tuple[float, float, float],
+        material: str,
+        *,
+        yaw: float = 0.0,
+        colour: F64 | None = None,
+    ) -> None:
         """A box standing on its base (world y down): its four sides and its top."""
         sx, sy, sz = size
         Ry = _rot_y(yaw)
@@ -211,13 +229,39 @@ class _Builder:
         sun = float(self.rng.uniform(0.3, 1.0))
         for sign in (-1.0, 1.0):
             # faces normal to z (front/back) and to x (sides); e2 points down
-            self.add(c + sign * ez * sz / 2, ex * sign, _Y, sx / 2, sy / 2, material,
-                     colour=col, brightness=float(self.rng.uniform(0.8, 1.05)), sun_factor=sun)
-            self.add(c + sign * ex * sx / 2, -ez * sign, _Y, sz / 2, sy / 2, material,
-                     colour=col, brightness=float(self.rng.uniform(0.6, 0.9)),
-                     sun_factor=sun * 0.7)
-        self.add(c - _Y * sy / 2, ex, ez, sx / 2, sz / 2, material, colour=col,
-                 brightness=1.1, sun_factor=1.0)
+            self.add(
+                c + sign * ez * sz / 2,
+                ex * sign,
+                _Y,
+                sx / 2,
+                sy / 2,
+                material,
+                colour=col,
+                brightness=float(self.rng.uniform(0.8, 1.05)),
+                sun_factor=sun,
+            )
+            self.add(
+                c + sign * ex * sx / 2,
+                -ez * sign,
+                _Y,
+                sz / 2,
+                sy / 2,
+                material,
+                colour=col,
+                brightness=float(self.rng.uniform(0.6, 0.9)),
+                sun_factor=sun * 0.7,
+            )
+        self.add(
+            c - _Y * sy / 2,
+            ex,
+            ez,
+            sx / 2,
+            sz / 2,
+            material,
+            colour=col,
+            brightness=1.1,
+            sun_factor=1.0,
+        )
 
     def wall_with_windows(self, centre: F64, e1: F64, half_u: float, height: float) -> None:
         """A facade (vertical, e2 down) standing on the ground, with a grid of windows."""
@@ -230,11 +274,19 @@ class _Builder:
         n_rows = max(1, int(height / floor_h) - 1)
         u0 = -(n_cols - 1) / 2 * spacing
         v0 = -height / 2 + 0.8 * floor_h
-        self.add(np.asarray(centre, dtype=np.float64), e1, _Y, half_u, height / 2, "facade",
-                 windows=(u0, v0, spacing, floor_h, win_w, win_h, float(n_cols), float(n_rows)))
+        self.add(
+            np.asarray(centre, dtype=np.float64),
+            e1,
+            _Y,
+            half_u,
+            height / 2,
+            "facade",
+            windows=(u0, v0, spacing, floor_h, win_w, win_h, float(n_cols), float(n_rows)),
+        )
 
-    def finish(self, category: str, *, pitch: float, roll: float, yaw: float,
-               board: int | None = None) -> Scene:
+    def finish(
+        self, category: str, *, pitch: float, roll: float, yaw: float, board: int | None = None
+    ) -> Scene:
         """Rotate every quad into the camera frame (camera pitched up by ``pitch``)."""
         R = _rot_z(roll) @ _rot_x(-pitch) @ _rot_y(yaw)
         quads = tuple(
@@ -247,8 +299,16 @@ class _Builder:
 
 def _ground(b: _Builder, y: float, material: str, depth: float) -> None:
     """The ground from just behind the camera to ``depth``, 25 m to either side."""
-    b.add(np.array([0.0, y, depth / 2 - 0.5]), _X, _Z, 25.0, depth / 2 + 0.5, material,
-          brightness=1.0, sun_factor=1.0)
+    b.add(
+        np.array([0.0, y, depth / 2 - 0.5]),
+        _X,
+        _Z,
+        25.0,
+        depth / 2 + 0.5,
+        material,
+        brightness=1.0,
+        sun_factor=1.0,
+    )
 
 
 def make_scene(category: Category, rng: np.random.Generator) -> Scene:
@@ -278,19 +338,37 @@ def make_scene(category: Category, rng: np.random.Generator) -> Scene:
         z = float(rng.uniform(3.0, 5.0))
         x = float(rng.uniform(-0.6, 0.6))
         if rng.uniform() < 0.6:
-            size = (float(rng.uniform(1.7, 1.9)), float(rng.uniform(1.4, 1.6)),
-                    float(rng.uniform(3.8, 4.6)))
-            b.box(np.array([x, h - size[1] / 2, z + size[2] / 2]), size, "car",
-                  yaw=float(rng.uniform(-0.5, 0.5)))
+            size = (
+                float(rng.uniform(1.7, 1.9)),
+                float(rng.uniform(1.4, 1.6)),
+                float(rng.uniform(3.8, 4.6)),
+            )
+            b.box(
+                np.array([x, h - size[1] / 2, z + size[2] / 2]),
+                size,
+                "car",
+                yaw=float(rng.uniform(-0.5, 0.5)),
+            )
         else:
-            size = (float(rng.uniform(0.8, 1.6)), float(rng.uniform(0.8, 1.8)),
-                    float(rng.uniform(0.6, 1.2)))
-            b.box(np.array([x, h - size[1] / 2, z + size[2] / 2]), size,
-                  str(rng.choice(["facade", "vegetation"])), yaw=float(rng.uniform(-0.6, 0.6)))
+            size = (
+                float(rng.uniform(0.8, 1.6)),
+                float(rng.uniform(0.8, 1.8)),
+                float(rng.uniform(0.6, 1.2)),
+            )
+            b.box(
+                np.array([x, h - size[1] / 2, z + size[2] / 2]),
+                size,
+                str(rng.choice(["facade", "vegetation"])),
+                yaw=float(rng.uniform(-0.6, 0.6)),
+            )
     pitch = float(rng.uniform(0.06, 0.14))  # looking slightly up keeps the ground beyond 2.5 m
     # small yaw: the scene (walls, tree line) must fill the view out to the image sides
-    return b.finish(category, pitch=pitch, roll=float(rng.normal(0, 0.02)),
-                    yaw=float(np.clip(rng.normal(0, 0.06), -0.1, 0.1)))
+    return b.finish(
+        category,
+        pitch=pitch,
+        roll=float(rng.normal(0, 0.02)),
+        yaw=float(np.clip(rng.normal(0, 0.06), -0.1, 0.1)),
+    )
 
 
 def _urban(b: _Builder, h: float, far: float, *, with_cars: bool) -> None:
@@ -311,8 +389,12 @@ def _urban(b: _Builder, h: float, far: float, *, with_cars: bool) -> None:
             z = float(rng.uniform(4.0, min(far - 6.0, 22.0)))
             x = float(rng.choice([-left + 1.3, right - 1.3]))
             size = (1.8, float(rng.uniform(1.4, 1.6)), float(rng.uniform(3.8, 4.6)))
-            b.box(np.array([x, h - size[1] / 2, z + size[2] / 2]), size, "car",
-                  yaw=float(rng.normal(0, 0.05)))
+            b.box(
+                np.array([x, h - size[1] / 2, z + size[2] / 2]),
+                size,
+                "car",
+                yaw=float(rng.normal(0, 0.05)),
+            )
     if rng.uniform() < 0.7:
         z = float(rng.uniform(8.0, far - 5.0))
         x = float(rng.choice([-left + 0.8, right - 0.8]))
@@ -325,8 +407,16 @@ def _nature(b: _Builder, h: float, far: float) -> None:
     _ground(b, h, "vegetation", far + 1.0)
     if rng.uniform() < 0.6:
         w = float(rng.uniform(1.5, 3.0))
-        b.add(np.array([float(rng.uniform(-2, 2)), h - 0.01, far / 2]), _X, _Z, w / 2,
-              far / 2 - 1.0, "asphalt", sun_factor=1.0, brightness=1.0)
+        b.add(
+            np.array([float(rng.uniform(-2, 2)), h - 0.01, far / 2]),
+            _X,
+            _Z,
+            w / 2,
+            far / 2 - 1.0,
+            "asphalt",
+            sun_factor=1.0,
+            brightness=1.0,
+        )
     height = float(rng.uniform(8.0, 16.0))
     b.add(np.array([0.0, h - height / 2, far]), -_X, _Y, 25.0, height / 2, "vegetation")
     for _ in range(int(rng.integers(4, 9))):
@@ -334,15 +424,27 @@ def _nature(b: _Builder, h: float, far: float) -> None:
         x = float(rng.uniform(-0.6, 0.6)) * z
         s = float(rng.uniform(1.5, 5.0))
         trunk = float(rng.uniform(0.0, 2.5))
-        b.box(np.array([x, h - trunk - s / 2, z]), (s, s, s), "vegetation",
-              yaw=float(rng.uniform(-0.7, 0.7)))
+        b.box(
+            np.array([x, h - trunk - s / 2, z]),
+            (s, s, s),
+            "vegetation",
+            yaw=float(rng.uniform(-0.7, 0.7)),
+        )
         if trunk > 0.5:
-            b.box(np.array([x, h - trunk / 2, z]), (0.3, trunk, 0.3), "facade",
-                  colour=np.array([0.35, 0.25, 0.18]))
+            b.box(
+                np.array([x, h - trunk / 2, z]),
+                (0.3, trunk, 0.3),
+                "facade",
+                colour=np.array([0.35, 0.25, 0.18]),
+            )
 
 
 def make_board_scene(
-    rng: np.random.Generator, board: BoardSpec, *, distance_m: float, tilt_rad: float,
+    rng: np.random.Generator,
+    board: BoardSpec,
+    *,
+    distance_m: float,
+    tilt_rad: float,
     direction: tuple[float, float],
 ) -> tuple[Scene, F64, F64]:
     """A board view: the board in front of a wall, in the rgb camera frame.
@@ -377,12 +479,22 @@ def make_board_scene(
     b.add(np.array([0.0, 0.0, wall_z]), _X, _Y, 6.0, 6.0, "facade", sun_factor=0.0)
     half_u = (cols + 1) / 2 * s + board.margin_squares * s
     half_v = (rows + 1) / 2 * s + board.margin_squares * s
-    idx = b.add(centre, ex, ey, half_u, half_v, "board", colour=np.array([0.92, 0.92, 0.9]),
-                brightness=float(rng.uniform(0.85, 1.05)), sun_factor=0.0)
+    idx = b.add(
+        centre,
+        ex,
+        ey,
+        half_u,
+        half_v,
+        "board",
+        colour=np.array([0.92, 0.92, 0.9]),
+        brightness=float(rng.uniform(0.85, 1.05)),
+        sun_factor=0.0,
+    )
     # first inner corner: centre - ((cols-1)/2) s ex - ((rows-1)/2) s ey
     t_board = centre - ex * (cols - 1) / 2 * s - ey * (rows - 1) / 2 * s
-    scene = Scene(category="board", quads=tuple(b.quads), sky_colour=np.array([0.5, 0.5, 0.5]),
-                  board=idx)
+    scene = Scene(
+        category="board", quads=tuple(b.quads), sky_colour=np.array([0.5, 0.5, 0.5]), board=idx
+    )
     return scene, R_board, t_board
 
 
@@ -399,4 +511,3 @@ def _look_at(normal: F64) -> F64:
     x /= np.linalg.norm(x)
     y = np.cross(n, x)
     return np.stack([x, y, n], axis=1)
-

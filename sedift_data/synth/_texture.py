@@ -23,8 +23,13 @@ def _table() -> F32:
     return table
 
 
-def value_noise(u: npt.ArrayLike, v: npt.ArrayLike, scale: float,
-                ox: npt.ArrayLike = 0.0, oy: npt.ArrayLike = 0.0) -> F32:
+def value_noise(
+    u: npt.ArrayLike,
+    v: npt.ArrayLike,
+    scale: float,
+    ox: npt.ArrayLike = 0.0,
+    oy: npt.ArrayLike = 0.0,
+) -> F32:
     """Smooth value noise in [-1, 1] with feature size ``scale`` (same units as u, v).
 
     An exact function of its arguments (any shape), so a point and an image of it agree.
@@ -47,8 +52,9 @@ def value_noise(u: npt.ArrayLike, v: npt.ArrayLike, scale: float,
     return (top + fy * (bot - top)).astype(np.float32)
 
 
-def texture_tile(name: str, *, seed: int, beta: float, min_period_px: float = 2.5,
-                 max_period_px: float = 256.0) -> F32:
+def texture_tile(
+    name: str, *, seed: int, beta: float, min_period_px: float = 2.5, max_period_px: float = 256.0
+) -> F32:
     """A periodic ``512 x 512`` noise tile, unit standard deviation (cached by ``name``).
 
     White noise shaped in the Fourier domain by ``|f|^-beta`` between the two periods, so the
@@ -88,6 +94,11 @@ def sample_tile(tile: F32, u: F32, v: F32, texel_m: float, ox: F32, oy: F32) -> 
     if pad:
         x = np.concatenate([x, np.zeros(pad, np.float32)])
         y = np.concatenate([y, np.zeros(pad, np.float32)])
-    out = cv2.remap(tile, x.reshape(rows, width), y.reshape(rows, width), cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_WRAP)
+    out = cv2.remap(
+        tile,
+        x.reshape(rows, width),
+        y.reshape(rows, width),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_WRAP,
+    )
     return out.reshape(-1)[:n]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import numpy.typing as npt
@@ -123,7 +123,7 @@ def make_weather_series(
     """
     if start_utc.tzinfo is None:
         raise ValueError("start_utc must be timezone-aware (UTC)")
-    start_utc = start_utc.astimezone(timezone.utc)
+    start_utc = start_utc.astimezone(UTC)
     if start_utc.minute or start_utc.second or start_utc.microsecond:
         raise ValueError(f"start_utc must be on the hour, got {start_utc.isoformat()}")
     if hours < 1:

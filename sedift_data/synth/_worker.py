@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -114,8 +114,10 @@ def rig_dict(rig: TrueRig, layout: str, board: Any) -> dict[str, Any]:
         source="truth",
         board=board.to_dict(),
         opencv=cv2.__version__,
-        notes=("ground truth of a synthetic session (sedift-data synth); thermal camera at the "
-               + ("stored 4x size" if layout == "flir" else "native sensor size")),
+        notes=(
+            "ground truth of a synthetic session (sedift-data synth); thermal camera at the "
+            + ("stored 4x size" if layout == "flir" else "native sensor size")
+        ),
     )
     return out.to_dict()
 
@@ -132,9 +134,15 @@ def _pip(rig: TrueRig) -> Any:
     n = th.undistort_normalized(np.array([[(w - 1) / 2, (h - 1) / 2]]))[0]
     d_rgb = rig.R.T @ np.array([n[0], n[1], 1.0])
     xy = rig.rgb.project((d_rgb * 1000.0)[None])[0]
-    return PipInfo(real2ir=_f32(real2ir), offset_x=int(round(xy[0] - rig.rgb.width / 2)),
-                   offset_y=int(round(xy[1] - rig.rgb.height / 2)), x1=0, x2=w - 1, y1=0,
-                   y2=h - 1)
+    return PipInfo(
+        real2ir=_f32(real2ir),
+        offset_x=round(xy[0] - rig.rgb.width / 2),
+        offset_y=round(xy[1] - rig.rgb.height / 2),
+        x1=0,
+        x2=w - 1,
+        y1=0,
+        y2=h - 1,
+    )
 
 
 def _atomic_imwrite(path: Path, image: npt.NDArray[Any], params: list[int] | None = None) -> None:
@@ -166,17 +174,33 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
     layout = job["layout"]
     kind_code = 1 if job["kind"] == "board" else 2
     rng = np.random.default_rng([job["seed"] & 0xFFFFFFFF, kind_code, job["index"]])
-    t = datetime.fromisoformat(job["time_utc"]).astimezone(timezone.utc)
+    t = datetime.fromisoformat(job["time_utc"]).astimezone(UTC)
     if job["kind"] == "board":
         air = BOARD_AIR_C + float(rng.normal(0.0, 0.3))
-        cap = render_board_view(renderer, BoardSpec(), air_c=air, noise_k=job["noise_k"],
-                                layout=layout, rng=rng, index=job["index"])
+        cap = render_board_view(
+            renderer,
+            BoardSpec(),
+            air_c=air,
+            noise_k=job["noise_k"],
+            layout=layout,
+            rng=rng,
+            index=job["index"],
+        )
         distance = cap.truth["distance_m"]
     else:
         scene = make_scene(job["category"], rng)
-        cap = render_scene_capture(renderer, scene, job["history_c"], time_utc=t,
-                                   lat=job["lat"], lon=job["lon"], clearness=job["clearness"],
-                                   noise_k=job["noise_k"], layout=layout, rng=rng)
+        cap = render_scene_capture(
+            renderer,
+            scene,
+            job["history_c"],
+            time_utc=t,
+            lat=job["lat"],
+            lon=job["lon"],
+            clearness=job["clearness"],
+            noise_k=job["noise_k"],
+            layout=layout,
+            rng=rng,
+        )
         air = cap.truth["air_temp_c"]
         pts = [p["depth_m"] for p in cap.truth["points"]]
         distance = float(np.median(pts)) if pts else 10.0
@@ -184,20 +208,37 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
     position = Position(job["lat"], job["lon"], job["alt_m"])
     th = rig.thermal_native
     fov = math.degrees(2 * math.atan(th.height / 2 / th.K[1, 1]))
-    camera = CameraMeta(model="FLIR ONE Pro", serial=f"SYN{job['seed'] & 0xFFFFFF:06d}",
-                        lens="synthetic", fov_deg=_f32(round(fov, 2)))
+    camera = CameraMeta(
+        model="FLIR ONE Pro",
+        serial=f"SYN{job['seed'] & 0xFFFFFF:06d}",
+        lens="synthetic",
+        fov_deg=_f32(round(fov, 2)),
+    )
     out = Path(job["out"])
     rel = job["rel"]
     tz = job["tz_offset_min"]
-    record: dict[str, Any] = {"kind": job["kind"], "name": job["name"],
-                              "category": job["category"], "folder": job["folder"]}
+    record: dict[str, Any] = {
+        "kind": job["kind"],
+        "name": job["name"],
+        "category": job["category"],
+        "folder": job["folder"],
+    }
     if layout == "flir":
         from sedift_data.flir import write_flir_jpeg
 
         raw = temp_c_to_raw(cap.thermal.stored, params, as_uint16=True)
         path = out / f"{rel}.jpg"
-        write_flir_jpeg(path, raw=raw, params=params, visible=cap.visible, time_utc=t,
-                        tz_offset_min=tz, position=position, camera=camera, pip=_pip(rig))
+        write_flir_jpeg(
+            path,
+            raw=raw,
+            params=params,
+            visible=cap.visible,
+            time_utc=t,
+            tz_offset_min=tz,
+            position=position,
+            camera=camera,
+            pip=_pip(rig),
+        )
         record["file"] = path.relative_to(out).as_posix()
     else:
         import cv2
@@ -206,18 +247,26 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
         folder = out / job["folder"]
         rgb_path = folder / "rgb" / f"{job['name']}.jpg"
         th_path = folder / "thermal" / f"{job['name']}.tiff"
-        _atomic_imwrite(rgb_path, cv2.cvtColor(cap.visible, cv2.COLOR_RGB2BGR),
-                        [cv2.IMWRITE_JPEG_QUALITY, 92])
+        _atomic_imwrite(
+            rgb_path, cv2.cvtColor(cap.visible, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 92]
+        )
         _atomic_imwrite(th_path, raw)
         record["file"] = th_path.relative_to(out).as_posix()
         record["rgb_file"] = rgb_path.relative_to(out).as_posix()
         local = t + timedelta(minutes=tz)
         sign = "+" if tz >= 0 else "-"
-        stamp = local.strftime("%Y-%m-%dT%H:%M:%S") + f"{sign}{abs(tz) // 60:02d}:{abs(tz) % 60:02d}"
-        record["pairs_row"] = {"name": job["name"], "time_utc": stamp, "lat": repr(job["lat"]),
-                               "lon": repr(job["lon"]), "alt_m": f"{job['alt_m']:.2f}",
-                               **{k: f"{v:.10g}" for k, v in params.to_dict().items()},
-                               "camera_model": camera.model, "camera_serial": camera.serial}
+        zone = f"{sign}{abs(tz) // 60:02d}:{abs(tz) % 60:02d}"
+        stamp = local.strftime("%Y-%m-%dT%H:%M:%S") + zone
+        record["pairs_row"] = {
+            "name": job["name"],
+            "time_utc": stamp,
+            "lat": repr(job["lat"]),
+            "lon": repr(job["lon"]),
+            "alt_m": f"{job['alt_m']:.2f}",
+            **{k: f"{v:.10g}" for k, v in params.to_dict().items()},
+            "camera_model": camera.model,
+            "camera_serial": camera.serial,
+        }
     local = (t + timedelta(minutes=tz)).replace(tzinfo=timezone(timedelta(minutes=tz)))
     record.update(
         time_utc=t.strftime("%Y-%m-%dT%H:%M:%SZ"),

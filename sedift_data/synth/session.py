@@ -27,7 +27,7 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, fields
-from datetime import date, datetime, timedelta, timezone
+from datetime import UTC, date, datetime, timedelta
 from pathlib import Path
 from typing import Any, Literal
 
@@ -44,8 +44,13 @@ CATEGORIES = ("urban", "nature", "object")
 TRUTH_SCHEMA = 1
 GENERATOR = "sedift-data synth"
 # FLIR One Pro-like Planck constants (counts about 11k at -20 °C, 16.4k at 20 °C, 20k at 40 °C)
-PLANCK = {"planck_r1": 17000.0, "planck_r2": 0.012, "planck_b": 1430.0, "planck_f": 1.0,
-          "planck_o": -6000.0}
+PLANCK = {
+    "planck_r1": 17000.0,
+    "planck_r2": 0.012,
+    "planck_b": 1430.0,
+    "planck_f": 1.0,
+    "planck_o": -6000.0,
+}
 EMISSIVITY = 0.95
 RELATIVE_HUMIDITY = 0.6
 BOARD_AIR_C = 21.0  # boards are photographed indoors
@@ -84,8 +89,9 @@ class SynthConfig:
 
     def __post_init__(self) -> None:
         if self.captures < 0 or self.boards < 0:
-            raise ValueError(f"captures and boards must be >= 0, got {self.captures}, "
-                             f"{self.boards}")
+            raise ValueError(
+                f"captures and boards must be >= 0, got {self.captures}, {self.boards}"
+            )
         if self.captures + self.boards == 0:
             raise ValueError("nothing to render: captures and boards are both 0")
         if self.days < 1:
@@ -182,7 +188,9 @@ def _prepare_out(out: Path) -> None:
         if previous != GENERATOR:
             raise SynthOutputError(
                 "folder is not empty and holds no earlier synthetic session (truth.json); "
-                "choose a new or empty folder", path=out)
+                "choose a new or empty folder",
+                path=out,
+            )
         logger.info("replacing the synthetic session in %s", out)
         for name in _OWNED:
             p = out / name
@@ -211,25 +219,35 @@ def _plan(config: SynthConfig, tz_name: str) -> tuple[list[dict[str, Any]], list
     for cat in cats:
         day = int(rng.integers(config.days))
         seconds = int(rng.uniform(7.5, 18.5) * 3600)
-        local = datetime.combine(config.start, datetime.min.time()) + timedelta(days=day,
-                                                                                seconds=seconds)
+        local = datetime.combine(config.start, datetime.min.time()) + timedelta(
+            days=day, seconds=seconds
+        )
         aware = local.replace(tzinfo=zone)
-        captures.append({
-            "kind": "capture",
-            "category": cat,
-            "time_utc": aware.astimezone(timezone.utc),
-            "lat": float(np.clip(config.lat + rng.normal(0, 0.01), -90, 90)),
-            "lon": float(config.lon + rng.normal(0, 0.015)),
-            "alt_m": float(config.alt_m + rng.normal(0, 3.0)),
-        })
+        captures.append(
+            {
+                "kind": "capture",
+                "category": cat,
+                "time_utc": aware.astimezone(UTC),
+                "lat": float(np.clip(config.lat + rng.normal(0, 0.01), -90, 90)),
+                "lon": float(config.lon + rng.normal(0, 0.015)),
+                "alt_m": float(config.alt_m + rng.normal(0, 3.0)),
+            }
+        )
     captures.sort(key=lambda j: j["time_utc"])
     first_day = datetime.combine(config.start, datetime.min.time()).replace(tzinfo=zone)
     boards = []
     for i in range(config.boards):
         t = first_day + timedelta(hours=9, seconds=40 * i)
-        boards.append({"kind": "board", "category": "board", "time_utc":
-                       t.astimezone(timezone.utc), "lat": config.lat, "lon": config.lon,
-                       "alt_m": config.alt_m})
+        boards.append(
+            {
+                "kind": "board",
+                "category": "board",
+                "time_utc": t.astimezone(UTC),
+                "lat": config.lat,
+                "lon": config.lon,
+                "alt_m": config.alt_m,
+            }
+        )
     for k, job in enumerate(boards):
         job.update(index=k, name=f"board_{k:03d}")
     per_category: dict[str, int] = {}
@@ -242,7 +260,7 @@ def _plan(config: SynthConfig, tz_name: str) -> tuple[list[dict[str, Any]], list
 
 def _weather_span(config: SynthConfig, captures: list[dict[str, Any]]) -> tuple[datetime, int]:
     """Series start (UTC hour) and length: 3 days before the first day to the end."""
-    start = datetime.combine(config.start, datetime.min.time(), tzinfo=timezone.utc)
+    start = datetime.combine(config.start, datetime.min.time(), tzinfo=UTC)
     first = start - timedelta(hours=72)
     end = start + timedelta(days=config.days + 1)
     for job in captures:
@@ -252,8 +270,9 @@ def _weather_span(config: SynthConfig, captures: list[dict[str, Any]]) -> tuple[
     return first, int((end - first).total_seconds() // 3600)
 
 
-def synth_session(out_dir: str | os.PathLike[str], config: SynthConfig, *,
-                  progress: bool = True) -> SynthResult:
+def synth_session(
+    out_dir: str | os.PathLike[str], config: SynthConfig, *, progress: bool = True
+) -> SynthResult:
     """Render and write a synthetic session (see the module docstring and docs/synth.md).
 
     Args:
@@ -279,8 +298,9 @@ def synth_session(out_dir: str | os.PathLike[str], config: SynthConfig, *,
     tz_name = _zone(config.lat, config.lon)
     boards, captures = _plan(config, tz_name)
     w_start, w_hours = _weather_span(config, captures)
-    weather = make_weather_series(start_utc=w_start, hours=w_hours, lat=config.lat,
-                                  lon=config.lon, seed=config.seed)
+    weather = make_weather_series(
+        start_utc=w_start, hours=w_hours, lat=config.lat, lon=config.lon, seed=config.seed
+    )
     for job in captures:
         job["history_c"] = weather.history(job["time_utc"]).astype(float).tolist()
         job["clearness"] = weather.clearness_at(job["time_utc"])
@@ -303,10 +323,13 @@ def synth_session(out_dir: str | os.PathLike[str], config: SynthConfig, *,
     by_cat = {c: sum(r["category"] == c for r in cap_recs) for c in CATEGORIES}
     depths = [d for r in cap_recs for d in r["depth_range_m"]]
     return SynthResult(
-        out_dir=out, layout=config.layout, truth_path=truth_path,
+        out_dir=out,
+        layout=config.layout,
+        truth_path=truth_path,
         weather_path=out / "weather.csv",
         files=tuple(out / r["file"] for r in records),
-        by_category=by_cat, n_boards=len(board_recs),
+        by_category=by_cat,
+        n_boards=len(board_recs),
         first_utc=min((r["_time"] for r in cap_recs), default=None),
         last_utc=max((r["_time"] for r in cap_recs), default=None),
         depth_range_m=(min(depths), max(depths)) if depths else None,
@@ -327,8 +350,9 @@ def _run(jobs: list[dict[str, Any]], n_workers: int) -> Iterator[dict[str, Any]]
     # spawn: no fork of a process that may hold OpenCV/BLAS threads; each worker builds its
     # renderer (rays) once
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx,
-                             initializer=_worker.init_worker) as pool:
+    with ProcessPoolExecutor(
+        max_workers=n_workers, mp_context=ctx, initializer=_worker.init_worker
+    ) as pool:
         yield from pool.map(_worker.render_job, jobs, chunksize=1)
 
 
@@ -344,8 +368,9 @@ def _write_pairs_csvs(out: Path, records: list[dict[str, Any]]) -> None:
         _atomic_write_text(out / folder / "pairs.csv", buf.getvalue())
 
 
-def _truth(config: SynthConfig, tz_name: str, boards: list[dict[str, Any]],
-           captures: list[dict[str, Any]]) -> dict[str, Any]:
+def _truth(
+    config: SynthConfig, tz_name: str, boards: list[dict[str, Any]], captures: list[dict[str, Any]]
+) -> dict[str, Any]:
     import cv2
 
     from sedift_data import __version__
@@ -357,10 +382,22 @@ def _truth(config: SynthConfig, tz_name: str, boards: list[dict[str, Any]],
     rig = make_true_rig(config.seed)
     board = BoardSpec()
     rvec, _ = cv2.Rodrigues(rig.R)
-    clean = [{k: v for k, v in r.items() if not k.startswith("_") and k not in (
-        "folder", "pairs_row", "kind")} for r in captures]
-    clean_boards = [{k: v for k, v in r.items() if not k.startswith("_") and k not in (
-        "folder", "pairs_row", "kind", "category")} for r in boards]
+    clean = [
+        {
+            k: v
+            for k, v in r.items()
+            if not k.startswith("_") and k not in ("folder", "pairs_row", "kind")
+        }
+        for r in captures
+    ]
+    clean_boards = [
+        {
+            k: v
+            for k, v in r.items()
+            if not k.startswith("_") and k not in ("folder", "pairs_row", "kind", "category")
+        }
+        for r in boards
+    ]
     return {
         "generator": GENERATOR,
         "schema": TRUTH_SCHEMA,
@@ -374,26 +411,32 @@ def _truth(config: SynthConfig, tz_name: str, boards: list[dict[str, Any]],
             "thermal_upsampling": (
                 f"native sensor {rig.thermal_native.size_wh[0]}x{rig.thermal_native.size_wh[1]} "
                 f"(W x H), stored {UPSAMPLE}x by bilinear resize with half-pixel centres: "
-                f"x_stored = {UPSAMPLE} x_native + {(UPSAMPLE - 1) / 2}"),
+                f"x_stored = {UPSAMPLE} x_native + {(UPSAMPLE - 1) / 2}"
+            ),
             "depth_m": "z in the rgb camera frame",
             "weather_window": "72 hourly values at h0-72h .. h0-1h, h0 = capture hour (UTC)",
         },
         "rig": rig_dict(rig, config.layout, board),
         "rig_native": rig_dict(rig, "paired", board),
         "rig_rotation_deg": float(np.degrees(np.linalg.norm(rvec))),
-        "radiometry": {**PLANCK, "emissivity": EMISSIVITY,
-                       "relative_humidity": RELATIVE_HUMIDITY,
-                       "noise_k_per_native_pixel": config.noise_k,
-                       "psf_sigma_native_px": 0.5},
-        "site": {"lat": config.lat, "lon": config.lon, "alt_m": config.alt_m,
-                 "timezone": tz_name},
+        "radiometry": {
+            **PLANCK,
+            "emissivity": EMISSIVITY,
+            "relative_humidity": RELATIVE_HUMIDITY,
+            "noise_k_per_native_pixel": config.noise_k,
+            "psf_sigma_native_px": 0.5,
+        },
+        "site": {"lat": config.lat, "lon": config.lon, "alt_m": config.alt_m, "timezone": tz_name},
         "weather": {"file": "weather.csv", "columns": "time_utc,temp_c"},
-        "materials": {k: {"tau_h": m.tau_h, "solar_k": m.solar_k, "offset_k": m.offset_k}
-                      for k, m in MATERIALS.items()},
-        "board": {**board.to_dict(), "object_points_m": np.round(board.object_points(), 9).tolist(),
-                  "air_temp_c": BOARD_AIR_C},
+        "materials": {
+            k: {"tau_h": m.tau_h, "solar_k": m.solar_k, "offset_k": m.offset_k}
+            for k, m in MATERIALS.items()
+        },
+        "board": {
+            **board.to_dict(),
+            "object_points_m": np.round(board.object_points(), 9).tolist(),
+            "air_temp_c": BOARD_AIR_C,
+        },
         "boards": clean_boards,
         "captures": clean,
     }
-
-

@@ -6,16 +6,33 @@ import json
 import pathlib
 
 from click.testing import CliRunner
-
 from sedift_cli.data import cli
 
 
 def test_synth_writes_a_session_and_a_summary(tmp_path: pathlib.Path) -> None:
     out = tmp_path / "session"
-    result = CliRunner().invoke(cli, ["synth", str(out), "--captures", "1", "--boards", "1",
-                                      "--workers", "1", "--quiet", "--seed", "4",
-                                      "--start", "2024-06-10", "--days", "2",
-                                      "--site", "48.14,11.58"])
+    result = CliRunner().invoke(
+        cli,
+        [
+            "synth",
+            str(out),
+            "--captures",
+            "1",
+            "--boards",
+            "1",
+            "--workers",
+            "1",
+            "--quiet",
+            "--seed",
+            "4",
+            "--start",
+            "2024-06-10",
+            "--days",
+            "2",
+            "--site",
+            "48.14,11.58",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "captures  1 (" in result.output and "boards    1" in result.output
     assert "Europe/Berlin" in result.output
@@ -28,8 +45,10 @@ def test_synth_writes_a_session_and_a_summary(tmp_path: pathlib.Path) -> None:
 
 def test_synth_refuses_a_foreign_folder_cleanly(tmp_path: pathlib.Path) -> None:
     (tmp_path / "thesis.tex").write_text("x")
-    result = CliRunner().invoke(cli, ["synth", str(tmp_path), "--captures", "0", "--boards",
-                                      "1", "--workers", "1", "--quiet"])
+    result = CliRunner().invoke(
+        cli,
+        ["synth", str(tmp_path), "--captures", "0", "--boards", "1", "--workers", "1", "--quiet"],
+    )
     assert result.exit_code != 0
     assert "not empty" in result.output and "Traceback" not in result.output
 

@@ -18,13 +18,28 @@ def renderer() -> RigRenderer:
 
 
 def _quad(centre: tuple[float, float, float], half: float, material: str) -> Quad:
-    return Quad(centre=np.array(centre), e1=X, e2=Y, half_u=half, half_v=half,
-                material=material, colour=np.array([0.5, 0.5, 0.5]), sun_factor=0.0)
+    return Quad(
+        centre=np.array(centre),
+        e1=X,
+        e2=Y,
+        half_u=half,
+        half_v=half,
+        material=material,
+        colour=np.array([0.5, 0.5, 0.5]),
+        sun_factor=0.0,
+    )
 
 
 def test_a_fronto_parallel_quad_is_cast_exactly(renderer: RigRenderer) -> None:
-    quad = Quad(centre=np.array([0.3, -0.2, 5.0]), e1=X, e2=Y, half_u=0.5, half_v=0.4,
-                material="facade", colour=np.array([0.5, 0.5, 0.5]))
+    quad = Quad(
+        centre=np.array([0.3, -0.2, 5.0]),
+        e1=X,
+        e2=Y,
+        half_u=0.5,
+        half_v=0.4,
+        material="facade",
+        colour=np.array([0.5, 0.5, 0.5]),
+    )
     hits = renderer.cast_rgb(Scene(category="test", quads=(quad,), sky_colour=np.ones(3)))
     cam = renderer.rig.rgb
     h, w = hits.quad.shape
@@ -35,7 +50,8 @@ def test_a_fronto_parallel_quad_is_cast_exactly(renderer: RigRenderer) -> None:
     # every pixel whose (exact) ray meets the rectangle is a hit, and no other; a ray grazing
     # an edge may go either way (float32 rays)
     margin = (np.abs(np.abs(n[..., 0] * 5 - 0.3) - 0.5) < 1e-4) | (
-        np.abs(np.abs(n[..., 1] * 5 + 0.2) - 0.4) < 1e-4)
+        np.abs(np.abs(n[..., 1] * 5 + 0.2) - 0.4) < 1e-4
+    )
     assert np.array_equal(hit & ~margin, inside & ~margin)
     assert np.allclose(hits.depth[hit], 5.0, atol=1e-4)
     assert np.all(np.isinf(hits.depth[~hit]))
@@ -47,8 +63,11 @@ def test_a_near_object_shows_the_parallax_of_the_baseline(renderer: RigRenderer)
     """A 20 cm square 2.5 m away in front of a wall at 40 m, seen by both cameras."""
     rig = renderer.rig
     z = 2.5
-    scene = Scene(category="test", sky_colour=np.ones(3), quads=(
-        _quad((0.1, 0.05, z), 0.1, "car"), _quad((0.0, 0.0, 40.0), 30.0, "facade")))
+    scene = Scene(
+        category="test",
+        sky_colour=np.ones(3),
+        quads=(_quad((0.1, 0.05, z), 0.1, "car"), _quad((0.0, 0.0, 40.0), 30.0, "facade")),
+    )
     th = renderer.cast_thermal(scene)
     ys, xs = np.nonzero(th.quad == 0)
     centroid = np.array([xs.mean(), ys.mean()])
@@ -65,8 +84,9 @@ def test_a_near_object_shows_the_parallax_of_the_baseline(renderer: RigRenderer)
 
 
 @pytest.mark.parametrize("category", ["urban", "nature", "object"])
-def test_scenes_lie_between_2_5_and_50_m_and_fill_the_view(renderer: RigRenderer,
-                                                            category: str) -> None:
+def test_scenes_lie_between_2_5_and_50_m_and_fill_the_view(
+    renderer: RigRenderer, category: str
+) -> None:
     below_horizon = renderer.rgb_rays[..., 1] > 0.2
     materials = set()
     for i in range(6):
@@ -76,8 +96,9 @@ def test_scenes_lie_between_2_5_and_50_m_and_fill_the_view(renderer: RigRenderer
         assert 2.5 <= depth.min() and depth.max() <= 50.0, (category, i)
         assert not np.any((hits.quad < 0) & below_horizon), "sky seen below the horizon"
         materials |= {scene.quads[q].material for q in np.unique(hits.quad[hits.quad >= 0])}
-    expected = {"urban": {"facade", "asphalt", "car"}, "nature": {"vegetation"},
-                "object": {"car"}}[category]
+    expected = {"urban": {"facade", "asphalt", "car"}, "nature": {"vegetation"}, "object": {"car"}}[
+        category
+    ]
     assert expected <= materials
 
 

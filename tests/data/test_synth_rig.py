@@ -9,8 +9,8 @@ import pytest
 from sedift_data.rig import Rig
 from sedift_data.synth import make_true_rig
 from sedift_data.synth._rig_truth import PinholeCamera, upsampled_camera
-from sedift_data.synth._worker import rig_dict
 from sedift_data.synth._scene import BoardSpec
+from sedift_data.synth._worker import rig_dict
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -40,8 +40,11 @@ def test_pixel_rays_reproject_to_their_pixels() -> None:
 
 def test_upsampled_camera_follows_cv2_resize_pixel_centres() -> None:
     # a smooth blob at a known native sub-pixel position lands where the stored K says
-    native = PinholeCamera(K=np.array([[150.0, 0, 59.3], [0, 151.0, 80.1], [0, 0, 1]]),
-                           dist=np.zeros(5), size_wh=(120, 160))
+    native = PinholeCamera(
+        K=np.array([[150.0, 0, 59.3], [0, 151.0, 80.1], [0, 0, 1]]),
+        dist=np.zeros(5),
+        size_wh=(120, 160),
+    )
     stored = upsampled_camera(native, 4)
     x0, y0 = 40.3, 90.7
     gx, gy = np.meshgrid(np.arange(120.0), np.arange(160.0))
@@ -50,7 +53,8 @@ def test_upsampled_camera_follows_cv2_resize_pixel_centres() -> None:
     sx, sy = np.meshgrid(np.arange(480.0), np.arange(640.0))
     cx, cy = (up * sx).sum() / up.sum(), (up * sy).sum() / up.sum()
     assert abs(cx - (4 * x0 + 1.5)) < 0.05 and abs(cy - (4 * y0 + 1.5)) < 0.05
-    assert stored.K[0, 0] == pytest.approx(600.0) and stored.K[0, 2] == pytest.approx(4 * 59.3 + 1.5)
+    assert stored.K[0, 0] == pytest.approx(600.0)
+    assert stored.K[0, 2] == pytest.approx(4 * 59.3 + 1.5)
     assert stored.size_wh == (480, 640)
 
 

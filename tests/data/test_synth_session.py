@@ -23,16 +23,18 @@ NOISE_K = 0.07
 @pytest.fixture(scope="module")
 def session(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, dict, object]:
     out = tmp_path_factory.mktemp("synth") / "session"
-    result = synth_session(out, SynthConfig(captures=4, boards=3, seed=3, workers=1),
-                           progress=False)
+    result = synth_session(
+        out, SynthConfig(captures=4, boards=3, seed=3, workers=1), progress=False
+    )
     return out, json.loads((out / "truth.json").read_text()), result
 
 
 @pytest.fixture(scope="module")
 def paired(tmp_path_factory: pytest.TempPathFactory) -> tuple[pathlib.Path, dict]:
     out = tmp_path_factory.mktemp("synth") / "paired"
-    synth_session(out, SynthConfig(captures=4, boards=1, seed=3, workers=1, layout="paired"),
-                  progress=False)
+    synth_session(
+        out, SynthConfig(captures=4, boards=1, seed=3, workers=1, layout="paired"), progress=False
+    )
     return out, json.loads((out / "truth.json").read_text())
 
 
@@ -40,7 +42,10 @@ def test_layout_and_summary(session) -> None:  # type: ignore[no-untyped-def]
     out, truth, result = session
     assert result.n_captures == 4 and result.n_boards == 3
     assert sorted(p.name for p in (out / "boards").iterdir()) == [
-        "board_000.jpg", "board_001.jpg", "board_002.jpg"]
+        "board_000.jpg",
+        "board_001.jpg",
+        "board_002.jpg",
+    ]
     cats = [c["category"] for c in truth["captures"]]
     assert set(cats) == {"urban", "nature", "object"}
     for c in truth["captures"]:
@@ -107,11 +112,13 @@ def test_near_points_show_the_parallax_of_the_baseline(session) -> None:  # type
     H = rig.thermal_from_rgb()
     for c in truth["captures"]:
         for p in c["points"]:
-            n = cv2.undistortPoints(np.array([[p["rgb_xy"]]]), rig.rgb.K, rig.rgb.dist,
-                                    P=rig.rgb.K).reshape(2)
+            n = cv2.undistortPoints(
+                np.array([[p["rgb_xy"]]]), rig.rgb.K, rig.rgb.dist, P=rig.rgb.K
+            ).reshape(2)
             m = H @ np.array([n[0], n[1], 1.0])
-            d = cv2.undistortPoints(np.array([[p["thermal_xy"]]]), rig.thermal.K,
-                                    rig.thermal.dist, P=rig.thermal.K).reshape(2)
+            d = cv2.undistortPoints(
+                np.array([[p["thermal_xy"]]]), rig.thermal.K, rig.thermal.dist, P=rig.thermal.K
+            ).reshape(2)
             residual = np.linalg.norm(m[:2] / m[2] - d)
             expected = rig.thermal.K[0, 0] * np.linalg.norm(rig.t[:2]) / p["depth_m"]
             assert residual == pytest.approx(expected, rel=0.2, abs=0.05)
@@ -201,8 +208,9 @@ def test_same_seed_same_bytes(tmp_path: pathlib.Path) -> None:
         digests.append([hashlib.sha256(p.read_bytes()).hexdigest() for p in res.files])
         digests.append(hashlib.sha256(res.weather_path.read_bytes()).hexdigest())
     assert digests[0] == digests[2] and digests[1] == digests[3]
-    other = synth_session(tmp_path / "c", SynthConfig(captures=1, boards=1, seed=12, workers=1),
-                          progress=False)
+    other = synth_session(
+        tmp_path / "c", SynthConfig(captures=1, boards=1, seed=12, workers=1), progress=False
+    )
     assert [hashlib.sha256(p.read_bytes()).hexdigest() for p in other.files] != digests[0]
 
 
@@ -210,9 +218,11 @@ def test_same_seed_same_bytes(tmp_path: pathlib.Path) -> None:
 def test_worker_count_does_not_change_the_output(tmp_path: pathlib.Path) -> None:
     files = {}
     for workers in (1, 2):
-        res = synth_session(tmp_path / str(workers),
-                            SynthConfig(captures=3, boards=1, seed=5, workers=workers),
-                            progress=False)
+        res = synth_session(
+            tmp_path / str(workers),
+            SynthConfig(captures=3, boards=1, seed=5, workers=workers),
+            progress=False,
+        )
         files[workers] = [hashlib.sha256(p.read_bytes()).hexdigest() for p in res.files]
     assert files[1] == files[2]
 
@@ -236,8 +246,17 @@ def test_replaces_an_earlier_session(tmp_path: pathlib.Path) -> None:
     assert sorted(p.name for p in (out / "boards").iterdir()) == ["board_000.jpg"]
 
 
-@pytest.mark.parametrize("bad", [{"days": 0}, {"captures": -1}, {"captures": 0, "boards": 0},
-                                 {"lat": 95.0}, {"layout": "tiff"}, {"workers": -2}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"days": 0},
+        {"captures": -1},
+        {"captures": 0, "boards": 0},
+        {"lat": 95.0},
+        {"layout": "tiff"},
+        {"workers": -2},
+    ],
+)
 def test_config_validation(bad: dict) -> None:  # type: ignore[type-arg]
     with pytest.raises(ValueError):
         SynthConfig(**bad)

@@ -8,8 +8,13 @@ from datetime import UTC, datetime
 import numpy as np
 import pytest
 
-from sedift_data.synth import MATERIALS, make_scene, make_true_rig, material_terms
-from sedift_data.synth import render_scene_thermal
+from sedift_data.synth import (
+    MATERIALS,
+    make_scene,
+    make_true_rig,
+    material_terms,
+    render_scene_thermal,
+)
 from sedift_data.synth._render import RigRenderer
 from sedift_data.synth._thermal import air_response_c, material_temperatures_c
 
@@ -60,8 +65,9 @@ def _interior(material: np.ndarray, mid: int) -> np.ndarray:
 
 
 def _material_means(render, ids):  # type: ignore[no-untyped-def]
-    return {name: float(render.stored[_interior(render.material, i)].mean())
-            for name, i in ids.items()}
+    return {
+        name: float(render.stored[_interior(render.material, i)].mean()) for name, i in ids.items()
+    }
 
 
 def test_weather_history_changes_the_thermal_image_in_the_direction_of_inertia() -> None:
@@ -79,8 +85,9 @@ def test_weather_history_changes_the_thermal_image_in_the_direction_of_inertia()
     diff = b.stored - a.stored
     noise_only = render_scene_thermal(scene, rig, warming, seed=3, **kw).stored - a.stored
     assert np.abs(diff).mean() > 10 * np.abs(noise_only).mean()
-    ids = {n: m.id for n, m in MATERIALS.items()
-           if np.count_nonzero(_interior(a.material, m.id)) > 300}
+    ids = {
+        n: m.id for n, m in MATERIALS.items() if np.count_nonzero(_interior(a.material, m.id)) > 300
+    }
     assert {"facade", "asphalt", "sky", "glass"} <= set(ids)
     ma, mb = _material_means(a, ids), _material_means(b, ids)
     delta = {n: mb[n] - ma[n] for n in ids}

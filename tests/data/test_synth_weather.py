@@ -59,5 +59,4 @@ def test_rejects_naive_or_unaligned_start() -> None:
     with pytest.raises(ValueError, match="aware"):
         make_weather_series(start_utc=datetime(2024, 3, 1), hours=5, lat=0, lon=0, seed=0)
     with pytest.raises(ValueError, match="on the hour"):
-        make_weather_series(start_utc=START + timedelta(minutes=5), hours=5, lat=0, lon=0,
-                            seed=0)
+        make_weather_series(start_utc=START + timedelta(minutes=5), hours=5, lat=0, lon=0, seed=0)
