@@ -54,6 +54,7 @@ PLANCK = {
 EMISSIVITY = 0.95
 RELATIVE_HUMIDITY = 0.6
 BOARD_AIR_C = 21.0  # boards are photographed indoors
+MARKER = ".sedift-synth"  # written first, so an interrupted run can be replaced too
 _OWNED = ("truth.json", "weather.csv", "boards", "captures")
 
 
@@ -175,17 +176,24 @@ def _atomic_write_text(path: Path, text: str) -> None:
         raise
 
 
+def _is_session(out: Path) -> bool:
+    """True when ``out`` holds a synthetic session (finished: truth.json; or begun: marker)."""
+    if (out / MARKER).is_file():
+        return True
+    try:
+        previous = json.loads((out / "truth.json").read_text(encoding="utf-8")).get("generator")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return bool(previous == GENERATOR)
+
+
 def _prepare_out(out: Path) -> None:
-    """Create ``out``; replace a previous synthetic session there, refuse anything else."""
+    """Create ``out``; replace a previous (or interrupted) synthetic session there, refuse
+    anything else; mark the folder as a session before writing into it."""
     if out.exists() and not out.is_dir():
         raise SynthOutputError("exists and is not a folder", path=out)
     if out.is_dir() and any(out.iterdir()):
-        truth = out / "truth.json"
-        try:
-            previous = json.loads(truth.read_text(encoding="utf-8")).get("generator")
-        except (OSError, ValueError, AttributeError):
-            previous = None
-        if previous != GENERATOR:
+        if not _is_session(out):
             raise SynthOutputError(
                 "folder is not empty and holds no earlier synthetic session (truth.json); "
                 "choose a new or empty folder",
@@ -199,6 +207,7 @@ def _prepare_out(out: Path) -> None:
             elif p.exists():
                 p.unlink()
     out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text(f"{GENERATOR}: this folder is a synthetic session\n")
 
 
 def _zone(lat: float, lon: float) -> str:

@@ -246,6 +246,14 @@ def test_replaces_an_earlier_session(tmp_path: pathlib.Path) -> None:
     assert sorted(p.name for p in (out / "boards").iterdir()) == ["board_000.jpg"]
 
 
+def test_replaces_an_interrupted_session(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "s"
+    synth_session(out, SynthConfig(captures=0, boards=2, workers=1), progress=False)
+    (out / "truth.json").unlink()  # as if killed before the end: only the marker tells
+    synth_session(out, SynthConfig(captures=0, boards=1, workers=1), progress=False)
+    assert sorted(p.name for p in (out / "boards").iterdir()) == ["board_000.jpg"]
+
+
 @pytest.mark.parametrize(
     "bad",
     [
