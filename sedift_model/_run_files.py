@@ -86,22 +86,26 @@ def _is_nan(value: Any) -> bool:
     return isinstance(value, float) and math.isnan(value)
 
 
-def plot_loss_curve(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+def plot_loss_curve(path: Path, rows: Sequence[dict[str, Any]], *, val_split: str = "val") -> None:
     """Training and validation L1 ([-1, 1] units) per epoch, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     epochs = [row["epoch"] for row in rows]
     fig = Figure(figsize=(6, 4), dpi=100)
     ax = fig.add_subplot()
     ax.plot(epochs, [row["train_l1"] for row in rows], "o-", label="train L1")
-    ax.plot(epochs, [row["val_l1"] for row in rows], "s-", label="validation L1")
+    ax.plot(
+        epochs, [row["val_l1"] for row in rows], "s-", label=f"validation L1 ({val_split} split)"
+    )
     best = [row["epoch"] for row in rows if row.get("improved")]
     if best:
         ax.axvline(best[-1], color="0.6", linestyle=":", label=f"best (epoch {best[-1]})")
     ax.set_xlabel("epoch")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("masked L1 (images in [-1, 1])")
     ax.grid(alpha=0.3)
     ax.legend()

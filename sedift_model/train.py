@@ -602,7 +602,9 @@ def _run(trainer: _Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) -
             if improved:
                 save_checkpoint(run_dir / "best.pt", trainer.payload(epoch, full=False))
             _run_files.write_metrics_csv(run_dir / "metrics.csv", trainer.history)
-            _run_files.plot_loss_curve(run_dir / "loss_curve.png", trainer.history)
+            _run_files.plot_loss_curve(
+                run_dir / "loss_curve.png", trainer.history, val_split=trainer.val_split
+            )
             if on_epoch is not None:
                 on_epoch(row)
         logger.info(
