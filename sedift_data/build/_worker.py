@@ -11,6 +11,8 @@ import hashlib
 import json
 import math
 import os
+import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
@@ -115,6 +117,27 @@ def _init_worker(setup: _WorkerSetup | None, progress_queue: Any, in_pool: bool 
     _WORKER["queue"] = progress_queue
     _WORKER["registrar"] = None
     _WORKER["ppid"] = os.getppid() if in_pool else None
+    if in_pool:
+        threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _watch_parent(ppid: int, interval_s: float = 0.5) -> None:
+    """Leave when the build process is gone.
+
+    An idle pool worker waits on a queue whose other end its siblings also hold, so it would
+    never see the parent's death and would linger. A busy worker stops at its next capture
+    (:func:`_check_parent`); this catches the idle ones (and a stuck busy one, after a grace
+    period), removing the temporary file of an abandoned shard.
+    """
+    while os.getppid() == ppid:
+        time.sleep(interval_s)
+    deadline = time.monotonic() + 10.0
+    while _WORKER.get("writer") is not None and time.monotonic() < deadline:
+        time.sleep(interval_s)  # let _check_parent abort the shard cleanly
+    writer = _WORKER.get("writer")
+    if writer is not None:
+        Path(writer.tmp_path).unlink(missing_ok=True)
+    os._exit(0)
 
 
 def _check_parent() -> None:
@@ -273,6 +296,7 @@ def _build_shard(job: _ShardJob) -> dict[str, Any]:
         compression=_deterministic_filters(),
     )
     writer.open()
+    _WORKER["writer"] = writer
     try:
         for item in job.items:
             _check_parent()
@@ -314,6 +338,8 @@ def _build_shard(job: _ShardJob) -> dict[str, Any]:
     except BaseException:
         writer.abort()
         raise
+    finally:
+        _WORKER["writer"] = None
     state = {"name": job.name, "key": job.key, "entry": entry, "rejects": rejects}
     _write_json_atomic(_state_path(out, job.name), state)
     return state

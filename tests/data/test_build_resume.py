@@ -173,3 +173,37 @@ def test_kill_and_resume_a_paired_layout_build(tmp_path: Path) -> None:
     assert _run_and_kill(_config(s, out), after_shards=1)
     build_dataset(_config(s, out, workers=1))
     _assert_same(out, reference)
+
+
+def test_workers_stop_soon_when_only_the_build_process_is_killed(
+    flir: tuple[TinySession, tuple], tmp_path: Path
+) -> None:
+    s, reference = flir
+    out = tmp_path / "data"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _RUN, json.dumps(_config(s, out).to_dict())],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    seen: dict[Path, float] = {}
+    deadline = time.monotonic() + 60
+    while not seen and proc.poll() is None and time.monotonic() < deadline:
+        _check_published(out, seen)
+        time.sleep(0.002)
+    proc.kill()  # the build process only: its workers are orphaned
+    proc.wait()
+    # the orphans notice (parent changed) at their next capture and leave; poll the group
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        _check_published(out, seen)
+        time.sleep(0.01)
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise AssertionError("orphaned workers still running 20 s after the build died")
+    build_dataset(_config(s, out, workers=1))
+    _assert_same(out, reference)
