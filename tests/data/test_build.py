@@ -379,3 +379,42 @@ def test_a_second_build_into_the_same_folder_is_refused(tmp_path: Path) -> None:
         with pytest.raises(DatasetError, match="another build-dataset is writing this folder"):
             build_dataset(_config(s, out))
     assert build_dataset(_config(s, out)).total == s.n  # released: it runs
+
+
+def test_paired_float_celsius_with_nan_pixels(tmp_path: Path) -> None:
+    """A float-°C thermal TIFF with NaN pixels: those pixels are not valid, the build succeeds."""
+    import cv2
+
+    folder = tmp_path / "captures" / "object" / "bench"
+    (folder / "rgb").mkdir(parents=True)
+    (folder / "thermal").mkdir()
+    rng = np.random.default_rng(2)
+    rows = ["name,time_utc,lat,lon,alt_m"]
+    for i in range(2):
+        cv2.imwrite(
+            str(folder / "rgb" / f"p{i}.png"), rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+        )
+        temp = (18 + 4 * rng.random((24, 32))).astype(np.float32)
+        temp[:6, :8] = np.nan  # the radiometric model had no answer there
+        cv2.imwrite(str(folder / "thermal" / f"p{i}.tiff"), temp)
+        rows.append(f"p{i},{START + dt.timedelta(days=4, hours=i):%Y-%m-%dT%H:%M:%SZ},52.4,9.7,50")
+    (folder / "pairs.csv").write_text("\n".join(rows) + "\n")
+    from test_build_fixtures import tiny_rig
+
+    from sedift_data.rig import write_rig
+
+    s = TinySession(
+        root=tmp_path,
+        captures=tmp_path / "captures",
+        rig=write_rig(tiny_rig((64, 48), (32, 24)), tmp_path / "rig.json"),
+        weather_csv=write_weather_csv(tmp_path / "w.csv", START, 24 * 8),
+        n=2,
+    )
+    summary = build_dataset(_config(s, tmp_path / "d"))
+    assert summary.total == 2 and not summary.rejects
+    ds = open_dataset(tmp_path / "d")
+    for i in range(len(ds)):
+        sample = ds[i]
+        assert 0.5 < sample.valid.mean() < 1.0  # the NaN corner is masked out
+        assert np.isfinite(sample.thermal[sample.valid]).all()
+        assert (sample.raw[~sample.valid] == 0).all()
