@@ -418,3 +418,19 @@ def test_paired_float_celsius_with_nan_pixels(tmp_path: Path) -> None:
         assert 0.5 < sample.valid.mean() < 1.0  # the NaN corner is masked out
         assert np.isfinite(sample.thermal[sample.valid]).all()
         assert (sample.raw[~sample.valid] == 0).all()
+
+
+def test_a_shard_published_before_its_state_file_is_kept(
+    flir_session: TinySession, built: Path, tmp_path: Path
+) -> None:
+    """A kill between publishing a shard and recording it: the rerun verifies and keeps it."""
+    out = tmp_path / "copy"
+    shutil.copytree(built, out)
+    before = manifest_checksums(out)
+    state = sorted((out / ".build").rglob("*.json"))[0]
+    recorded = state.read_text()
+    state.unlink()
+    summary = build_dataset(_config(flir_session, out))
+    assert summary.shards_built == 0
+    assert state.read_text() == recorded
+    assert manifest_checksums(out) == before
