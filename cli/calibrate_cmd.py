@@ -40,7 +40,7 @@ def _parse_corners(ctx: click.Context, param: click.Parameter, value: str) -> tu
     type=click.Choice(["auto", "classic", "sb"]),
     default="auto",
     show_default=True,
-    help="Chessboard detector: auto (visible classic->SB, thermal SB->classic, over pre-processing variants), classic, sb.",
+    help="Chessboard detector: auto (SB then classic, over pre-processing variants), classic (OpenCV's samples), sb.",
 )
 @click.option("--subpix-win", type=int, default=None, help="cornerSubPix half-window of the classic detector (default: adapted to the squares; 11 = OpenCV samples).")
 @click.option("--fix-k3", is_flag=True, help="Hold the k3 distortion coefficient at 0 (both cameras).")
@@ -48,7 +48,13 @@ def _parse_corners(ctx: click.Context, param: click.Parameter, value: str) -> tu
 @click.option("--reject-factor", type=float, default=3.0, show_default=True, help="Drop views whose error exceeds this many times the median.")
 @click.option("--reject-min-px", type=float, default=1.0, show_default=True, help="Never drop a view whose error is below this (px).")
 @click.option("--min-views", type=int, default=3, show_default=True, help="Fewest views (and pairs) to solve with.")
-@click.option("--joint", is_flag=True, help="Refine both cameras' intrinsics and the pose together after the stereo solve.")
+@click.option(
+    "--refine",
+    type=click.Choice(["thermal", "joint", "none"]),
+    default="thermal",
+    show_default=True,
+    help="After the stereo solve: refine the thermal camera with the pose (RGB fixed), both cameras (joint), or nothing.",
+)
 @click.option("--baseline-mm", type=float, default=None, help="Fix the baseline length to this measured value (mm); direction is solved.")
 @click.option("--tz-zero", is_flag=True, help="Constrain the translation's z component to 0.")
 @click.option("--min-depth-m", type=float, default=2.5, show_default=True, help="Depth of the headline parallax bound (m).")
@@ -78,7 +84,7 @@ def calibrate(
     reject_factor: float,
     reject_min_px: float,
     min_views: int,
-    joint: bool,
+    refine: str,
     baseline_mm: float | None,
     tz_zero: bool,
     min_depth_m: float,
@@ -141,7 +147,7 @@ def calibrate(
             reject_factor=reject_factor,
             reject_min_px=reject_min_px,
             min_views=min_views,
-            joint=joint,
+            refine=refine,  # type: ignore[arg-type]
             baseline_m=None if baseline_mm is None else baseline_mm / 1000,
             tz_zero=tz_zero,
             min_depth_m=min_depth_m,

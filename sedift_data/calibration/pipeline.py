@@ -37,8 +37,8 @@ class CalibrationConfig:
 
     Attributes:
         board: the calibration board.
-        detector: chessboard detector: ``auto`` (visible: classic then SB; thermal: SB then
-            classic; each over the pre-processing variants), ``classic`` or ``sb``.
+        detector: chessboard detector: ``auto`` (SB, then classic, over the pre-processing
+            variants), ``classic`` (OpenCV's sample pipeline) or ``sb``.
         subpix_win: classic detector's ``cornerSubPix`` half-window; None adapts it to the
             corner spacing (11 reproduces OpenCV's samples).
         fix_k3: hold k3 = 0 in both cameras.
@@ -46,7 +46,10 @@ class CalibrationConfig:
         reject_factor: outlier threshold, multiple of the median per-view error.
         reject_min_px: never drop a view below this per-view error.
         min_views: fewest views per camera (and pairs for the stereo solve).
-        joint: refine intrinsics and pose together after the fixed-intrinsics stereo solve.
+        refine: after the fixed-intrinsics stereo solve: ``thermal`` (default) refines the
+            thermal camera with the pose and the board poses, the RGB camera held fixed;
+            ``joint`` refines both cameras and the pose (OpenCV); ``none`` keeps the
+            per-camera intrinsics.
         baseline_m: fix the baseline length to this measured value (metres).
         tz_zero: constrain t_z = 0.
         min_depth_m: the depth for the headline parallax bound.
@@ -63,7 +66,7 @@ class CalibrationConfig:
     reject_factor: float = 3.0
     reject_min_px: float = 1.0
     min_views: int = 3
-    joint: bool = False
+    refine: Literal["none", "thermal", "joint"] = "thermal"
     baseline_m: float | None = None
     tz_zero: bool = False
     min_depth_m: float = 2.5
@@ -84,7 +87,9 @@ class CalibrationConfig:
             raise ValueError(f"reject_factor must be > 1, got {self.reject_factor}")
         if self.baseline_m is not None and not self.baseline_m > 0:
             raise ValueError(f"baseline_m must be > 0, got {self.baseline_m}")
-        if self.joint and (self.baseline_m is not None or self.tz_zero):
+        if self.refine not in ("none", "thermal", "joint"):
+            raise ValueError(f"refine must be none, thermal or joint, got {self.refine!r}")
+        if self.refine == "joint" and (self.baseline_m is not None or self.tz_zero):
             raise ValueError("joint refinement cannot be combined with a fixed baseline or t_z = 0")
         if not self.min_depth_m > 0 or not self.parallax_tol_px > 0:
             raise ValueError("min_depth_m and parallax_tol_px must be > 0")
@@ -236,7 +241,7 @@ def judge(
     if stereo is not None:
         grade(stereo.rms_px, 0.75, 1.5, "stereo RMS px")
         b = float(np.linalg.norm(stereo.t))
-        if b > 0 and stereo.method != "constrained":
+        if b > 0 and stereo.constraints.get("baseline_m") is None:
             rel = float(np.linalg.norm(stereo.t_std_m)) / b
             if math.isfinite(rel):
                 grade(rel, 0.2, 0.5, "baseline relative uncertainty")
@@ -334,7 +339,8 @@ def calibrate_rig(
             cameras["rgb"],
             cameras["thermal"],
             config.board,
-            joint=config.joint,
+            joint=config.refine == "joint",
+            refine_thermal=config.refine == "thermal",
             fix_k3=config.fix_k3,
             baseline_m=config.baseline_m,
             tz_zero=config.tz_zero,

@@ -126,6 +126,9 @@ def format_summary(result: CalibrationResult) -> str:
         ]
     if result.stereo is not None:
         st = result.stereo
+        if st.method.startswith("refine-thermal"):
+            th = st.thermal
+            rows.append(("thermal refined", f"fx, fy {th.fx:.2f}, {th.fy:.2f}; cx, cy {th.cx:.2f}, {th.cy:.2f} px"))
         angle = float(np.degrees(np.arccos(np.clip((np.trace(st.R) - 1) / 2, -1, 1))))
         rows += [
             ("stereo pairs", str(len(st.used))),

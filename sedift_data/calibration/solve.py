@@ -263,6 +263,7 @@ def calibrate_stereo(
     fix_k3: bool = False,
     baseline_m: float | None = None,
     tz_zero: bool = False,
+    refine_thermal: bool = False,
     min_views: int = 3,
 ) -> StereoSolution:
     """Solve the thermal_from_rgb pose from the views both cameras used.
@@ -274,6 +275,10 @@ def calibrate_stereo(
         fix_k3: keep k3 fixed in the joint refinement.
         baseline_m: fix |t| to this measured length (direction still solved).
         tz_zero: constrain t_z = 0.
+        refine_thermal: after the fixed-intrinsics solve, refine the thermal camera's
+            intrinsics together with the pose and the board poses, the RGB camera held fixed
+            (a low-resolution thermal camera is anchored by the common board poses; on the
+            synthetic FLIR One Pro sessions this cuts the rotation error several-fold).
         min_views: fewest common views.
 
     Raises:
@@ -282,8 +287,8 @@ def calibrate_stereo(
     """
     import cv2
 
-    if joint and (baseline_m is not None or tz_zero):
-        raise ValueError("joint refinement cannot be combined with a fixed baseline or t_z = 0")
+    if joint and (baseline_m is not None or tz_zero or refine_thermal):
+        raise ValueError("joint refinement cannot be combined with a fixed baseline, t_z = 0 or refine_thermal")
     names = sorted(set(rgb.used) & set(thermal.used))
     if len(names) < min_views:
         raise CalibrationError(
@@ -318,14 +323,21 @@ def calibrate_stereo(
         cam_th = Camera(K=out[3], dist=out[4].ravel()[:5], size_wh=thermal.camera.size_wh)
         method = "joint"
     per_pair = {n: float(np.sqrt(np.mean(np.square(e)))) for n, e in zip(names, per_view, strict=True)}
-    if baseline_m is not None or tz_zero:
+    if baseline_m is not None or tz_zero or refine_thermal:
         from sedift_data.calibration._constrained import solve_constrained
 
-        R, t, rms, per_pair = solve_constrained(
-            obj, p_rgb, p_th, rgb, thermal, names, R, t, baseline_m=baseline_m, tz_zero=tz_zero
+        R, t, rms, per_pair, K_th, d_th, fit_std = solve_constrained(
+            obj, p_rgb, p_th, rgb, thermal, names, R, t, baseline_m=baseline_m, tz_zero=tz_zero,
+            refine_thermal=refine_thermal, fix_k3=fix_k3 or float(thermal.camera.dist[4]) == 0.0,
         )
-        method = "constrained"
-        constraints = {"baseline_m": baseline_m, "tz_zero": tz_zero}
+        method = "refine-thermal" if refine_thermal else "constrained"
+        if refine_thermal:
+            cam_th = Camera(K=K_th, dist=d_th, size_wh=thermal.camera.size_wh)
+        if baseline_m is not None or tz_zero:
+            method += "+constrained" if refine_thermal else ""
+            constraints = {"baseline_m": baseline_m, "tz_zero": tz_zero}
+    else:
+        fit_std = None
     Rs, ts = _relative_poses(rgb, thermal, names)
     n = len(names)
     spread = ts.std(axis=0, ddof=1) if n > 1 else np.full(3, np.nan)
@@ -340,13 +352,18 @@ def calibrate_stereo(
     rot_std = math.degrees(
         math.sqrt((math.radians(float(np.sqrt(np.mean(np.square(angles))))) / math.sqrt(n)) ** 2 + sum(pp_terms))
     )
+    t_std = spread / math.sqrt(n)
+    if fit_std is not None:
+        # the least-squares fit's own covariance (it includes the refined thermal camera)
+        rot_std = float(fit_std["rotation_deg"])  # type: ignore[arg-type]
+        t_std = np.asarray(fit_std["t_m"], dtype=np.float64)
     return StereoSolution(
         R=np.asarray(R, dtype=np.float64),
         t=np.asarray(t, dtype=np.float64),
         rms_px=float(rms),
         per_view_px=per_pair,
         used=names,
-        t_std_m=spread / math.sqrt(n),
+        t_std_m=t_std,
         t_spread_m=spread,
         rotation_std_deg=rot_std,
         method=method,

@@ -179,11 +179,10 @@ def _methods(detector: DetectorChoice, modality: Modality) -> tuple[tuple[Method
         return ("classic",), ()
     if detector == "sb":
         return ("sb",), ("sb-exhaustive",)
-    # thermal: the sector-based detector copes best with blur and low contrast; visible images
-    # first get OpenCV's classic sample pipeline (findChessboardCorners + cornerSubPix)
-    if modality == "thermal":
-        return ("sb", "classic"), ("sb-exhaustive",)
-    return ("classic", "sb"), ("sb-exhaustive",)
+    # the sector-based detector copes best with blur and low contrast, and its corners are the
+    # more precise ones on the synthetic FLIR One Pro sessions (principal point std about half
+    # of the classic pipeline's); the classic detector is the fallback
+    return ("sb", "classic"), ("sb-exhaustive",)
 
 
 def detect_in_image(

@@ -50,7 +50,7 @@ def test_calibrate_errors_are_one_line(boards: pathlib.Path, tmp_path: pathlib.P
     assert r.exit_code != 0 and "board folder not found" in r.output and "Traceback" not in r.output
     r = runner.invoke(cli, ["calibrate", str(boards), "--corners", "banana"])
     assert r.exit_code == 2 and "COLSxROWS" in r.output
-    r = runner.invoke(cli, ["calibrate", str(boards), "--joint", "--tz-zero"])
+    r = runner.invoke(cli, ["calibrate", str(boards), "--refine", "joint", "--tz-zero"])
     assert r.exit_code == 2 and "joint" in r.output
     r = runner.invoke(cli, ["calibrate"])
     assert r.exit_code == 2 and "exactly one board folder" in r.output

@@ -1,0 +1,73 @@
+"""Known answer on a synthetic FLIR One Pro session (sedift_data.synth): the boards of
+``synth_session`` calibrated with the defaults, through the command line as in the demo,
+against the true rig in truth.json.
+
+Targets (issue 4): focal lengths within 1 %, principal points within 2 px, R within 0.2 deg,
+and rgb_from_thermal mapping thermal pixels of points beyond 10 m to within 1 px of the true
+rig's mapping, measured on the 640x480 output grid (the dataset's RGB image; 1 output px =
+2.25 px of the stored 1080x1440 visible image).
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from sedift_cli.data import cli
+from sedift_data.calibration._synthetic import mapping_errors_px
+from sedift_data.rig import Rig, read_rig
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
+    from sedift_data.synth import SynthConfig, synth_session
+
+    out = tmp_path_factory.mktemp("synth_session") / "session"
+    synth_session(out, SynthConfig(captures=0, boards=15, workers=1, layout="flir"))
+    return out
+
+
+@pytest.fixture(scope="module")
+def calibrated(session: pathlib.Path, tmp_path_factory: pytest.TempPathFactory):
+    truth = json.loads((session / "truth.json").read_text())
+    board = truth["board"]
+    out = tmp_path_factory.mktemp("synth_rig")
+    cols, rows = board["inner_corners"]
+    result = CliRunner().invoke(
+        cli,
+        ["calibrate", str(session / "boards"), "--board", "chessboard", "--corners", f"{cols}x{rows}",
+         "--square-mm", str(board["square_m"] * 1000), "--out", str(out / "rig.json"), "--report", str(out / "report")],
+    )
+    assert result.exit_code == 0, result.output
+    return Rig.from_dict(truth["rig"]), read_rig(out / "rig.json"), result.output, out
+
+
+def test_intrinsics_within_targets(calibrated) -> None:
+    truth, rig, _, _ = calibrated
+    for name in ("rgb", "thermal"):
+        got, want = getattr(rig, name), getattr(truth, name)
+        assert got.size_wh == want.size_wh
+        assert got.fx == pytest.approx(want.fx, rel=0.01), name
+        assert got.fy == pytest.approx(want.fy, rel=0.01), name
+        assert abs(got.cx - want.cx) < 2.0, (name, got.cx, want.cx)
+        assert abs(got.cy - want.cy) < 2.0, (name, got.cy, want.cy)
+
+
+def test_rotation_and_mapping_within_targets(calibrated) -> None:
+    truth, rig, _, _ = calibrated
+    angle = np.degrees(np.arccos(np.clip((np.trace(rig.R @ truth.R.T) - 1) / 2, -1, 1)))
+    assert angle < 0.2
+    error_px, _ = mapping_errors_px(rig, truth)  # stored-visible px, points at 10-200 m
+    to_output = 640 / max(rig.rgb.size_wh)
+    assert error_px.max() * to_output < 1.0, error_px.max()
+
+
+def test_demo_outputs(calibrated) -> None:
+    _, rig, output, out = calibrated
+    assert rig.source == "board" and len(rig.views["used"]) >= 12
+    assert "verdict" in output and "parallax" in output
+    assert (out / "report" / "report.json").is_file()
