@@ -195,3 +195,11 @@ def test_thermal2rgb_direction(data_dir: pathlib.Path, tmp_path: pathlib.Path) -
     assert row["val_l1_gray"] == pytest.approx(127.5 * row["val_l1"], rel=1e-6)
     _net, info = load_checkpoint(tmp_path / "t2r" / "best.pt")
     assert info.direction == "thermal2rgb" and info.normalisation.target_hi == 255.0
+
+
+def test_workers_do_not_change_the_result(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
+    # augmentation is a function of (seed, epoch, index), never of the process that loads
+    inline = train(_config(data_dir, tmp_path / "w0", epochs=2, workers=0), progress=False)
+    loaded = train(_config(data_dir, tmp_path / "w1", epochs=2, workers=1), progress=False)
+    a, b = inline.network.state_dict(), loaded.network.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
