@@ -6,7 +6,8 @@
    ray casting both cameras, visible shading, thermal field, truth points, FLIR encode.
 2. A whole session: wall seconds for ``--captures`` scene captures + ``--boards`` boards with
    ``--workers`` processes (the issue's target: 200 captures in under a minute on 2 cores),
-   including the workers' start-up, and the size written.
+   including the workers' start-up, the CPU seconds of all processes (divided by the workers:
+   the wall time on otherwise idle cores), and the size written.
 
 The machine may be shared: the CPU column of table 1 is the less noisy figure.
 """
@@ -14,6 +15,7 @@ The machine may be shared: the CPU column of table 1 is the less noisy figure.
 from __future__ import annotations
 
 import argparse
+import functools
 import pathlib
 import statistics
 import sys
@@ -71,10 +73,13 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
                 "truth points": lambda s=scene, th=thermal: _sample_points(
                     rig, s, th, terms, air_c=9.0, layout="flir", rng=np.random.default_rng(3)
                 ),
-                "write FLIR JPEG (encode visible, raw PNG, render)": lambda v=visible, r=raw, p=params: (
-                    write_flir_jpeg(
-                        pathlib.Path(tmp) / "x.jpg", raw=r, params=p, visible=v, time_utc=when
-                    )
+                "write FLIR JPEG (encode visible, raw PNG, render)": functools.partial(
+                    write_flir_jpeg,
+                    pathlib.Path(tmp) / "x.jpg",
+                    raw=raw,
+                    params=params,
+                    visible=visible,
+                    time_utc=when,
                 ),
             }
             for name, fn in stages.items():
@@ -110,8 +115,18 @@ def main() -> None:
         print(f"| {name} | {cpu:.1f} | {wall:.1f} |")
     if args.skip_session:
         return
+    import resource
+
+    def cpu_s() -> float:
+        me, kids = (
+            resource.getrusage(resource.RUSAGE_SELF),
+            resource.getrusage(resource.RUSAGE_CHILDREN),
+        )
+        return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "session"
+        c0 = cpu_s()
         t0 = time.perf_counter()
         res = synth_session(
             out,
@@ -119,12 +134,16 @@ def main() -> None:
             progress=False,
         )
         wall = time.perf_counter() - t0
+        cpu = cpu_s() - c0
         size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) / 1e6
     n = res.n_captures + res.n_boards
-    print("\n| session | workers | wall s | s per file | MB written |\n|---|---|---|---|---|")
+    print(
+        "\n| session | workers | wall s | s per file | CPU s (all processes) | CPU s / workers "
+        "(wall on idle cores) | MB written |\n|---|---|---|---|---|---|---|"
+    )
     print(
         f"| {res.n_captures} captures + {res.n_boards} boards | {args.workers} | {wall:.1f} | "
-        f"{wall / n:.3f} | {size:.0f} |"
+        f"{wall / n:.3f} | {cpu:.1f} | {cpu / args.workers:.1f} | {size:.0f} |"
     )
 
 
