@@ -147,6 +147,43 @@ def test_boards_are_detected_in_both_modalities(session) -> None:  # type: ignor
     assert found_rgb >= 2 and found_th >= 2
 
 
+def test_board_squares_have_the_documented_temperatures(session) -> None:  # type: ignore[no-untyped-def]
+    """Known answer: square centres read air + heat_k (+ contrast_k on black squares).
+
+    The squares are only 3-9 native pixels wide, so the sensor blur takes a little of the
+    contrast even at their centres (about 0.2 K of 2.5 K at 1.5 m).
+    """
+    out, truth, _ = session
+    spec = truth["board"]
+    rig = Rig.from_dict(truth["rig"])
+    rvec, _ = cv2.Rodrigues(rig.R)
+    cols, rows = spec["inner_corners"]
+    s = spec["square_m"]
+    centres, black = [], []
+    for j in range(rows - 1):
+        for i in range(cols - 1):
+            centres.append([(i + 0.5) * s, (j + 0.5) * s, 0.0])
+            black.append((i + j) % 2 == 0)
+    centres_b, is_black = np.array(centres), np.array(black)
+    for b in truth["boards"]:
+        cap = read_capture(out / b["file"])
+        X = centres_b @ np.array(b["R_board"]).T + np.array(b["t_board"])
+        xy, _ = cv2.projectPoints(X, rvec, rig.t, rig.thermal.K, rig.thermal.dist)
+        got = sample_bilinear(cap.temp_c, xy.reshape(-1, 2))
+        base = b["air_temp_c"] + spec["heat_k"]
+        want = base + spec["contrast_k"] * is_black
+        assert np.median(np.abs(got - want)) < 0.3, b["file"]
+        assert np.abs(got - want).max() < 0.8, b["file"]
+        contrast = got[is_black].mean() - got[~is_black].mean()
+        assert 0.8 * spec["contrast_k"] < contrast <= spec["contrast_k"] + 0.05
+        assert (
+            abs(
+                (got[is_black].mean() + got[~is_black].mean()) / 2 - (base + spec["contrast_k"] / 2)
+            )
+            < 0.1
+        )
+
+
 def _match_px(found: np.ndarray, truth: list) -> float:  # type: ignore[type-arg]
     f = found.reshape(-1, 2)
     t = np.asarray(truth)
@@ -177,6 +214,9 @@ def test_paired_layout_reads_back(paired) -> None:  # type: ignore[no-untyped-de
     rig = Rig.from_dict(truth["rig"])
     assert rig.thermal.size_wh == (120, 160)
     assert (out / "boards" / "pairs.csv").is_file()
+    board = read_capture(out / truth["boards"][0]["file"])
+    assert board.raw.shape == (160, 120) and board.visible is not None
+    assert board.time_utc == datetime.fromisoformat(truth["boards"][0]["time_utc"])
     for c in truth["captures"]:
         folder = out / "captures" / c["category"]
         assert (folder / "pairs.csv").is_file()
