@@ -316,6 +316,12 @@ def synth_session(
     jobs = [_worker.job_dict(j, config, out, tz_name) for j in [*boards, *captures]]
     n_workers = config.workers or (os.cpu_count() or 1)
     n_workers = max(1, min(n_workers, len(jobs)))
+    if n_workers > 1 and not _spawn_can_import_main():
+        logger.warning(
+            "the main module cannot be re-imported by worker processes "
+            "(e.g. a script read from stdin); rendering in this process"
+        )
+        n_workers = 1
     records: list[dict[str, Any]] = []
     with tqdm(total=len(jobs), desc="synth", unit="capture", disable=not progress) as bar:
         for rec in _run(jobs, n_workers):
@@ -363,6 +369,14 @@ def _run(jobs: list[dict[str, Any]], n_workers: int) -> Iterator[dict[str, Any]]
         max_workers=n_workers, mp_context=ctx, initializer=_worker.init_worker
     ) as pool:
         yield from pool.map(_worker.render_job, jobs, chunksize=1)
+
+
+def _spawn_can_import_main() -> bool:
+    """Spawned workers re-run ``__main__`` from its file; a pseudo-file (``<stdin>``) fails."""
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    return main_file is None or os.path.exists(main_file)
 
 
 def _write_pairs_csvs(out: Path, records: list[dict[str, Any]]) -> None:
