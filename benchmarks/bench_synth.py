@@ -62,7 +62,7 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
             raw = temp_c_to_raw(thermal.stored, params, as_uint16=True)
             stages: dict[str, Callable[[], object]] = {
                 "cast rgb 1080x1440": lambda s=scene: renderer.cast_rgb(s),
-                "shade visible": lambda s=scene, h=hits: shade_visible(
+                "shade visible (to uint8)": lambda s=scene, h=hits: shade_visible(
                     s, h, renderer.rgb_rays, exposure=1.0, cloudiness=0.3
                 ),
                 "thermal field (cast 480x640, model, blur, noise, 4x)": lambda s=scene: (

@@ -116,13 +116,9 @@ class RigRenderer:
         import cv2
 
         hits = self.cast_rgb(scene) if hits is None else hits
-        img = shade_visible(
+        img8 = shade_visible(
             scene, hits, self.rgb_rays, exposure=exposure, cloudiness=cloudiness, board=board
         )
-        img8 = np.empty(img.shape, dtype=np.uint8)
-        np.multiply(img, np.float32(255.0), out=img)
-        np.clip(img, 0.0, 255.0, out=img)
-        np.copyto(img8, img, casting="unsafe")
         img8 = cv2.GaussianBlur(img8, (0, 0), 0.6)
         return cv2.add(img8, _noise_pattern(img8.shape, rng), dtype=cv2.CV_8U)
 

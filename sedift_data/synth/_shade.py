@@ -101,6 +101,15 @@ def _sky_colour(scene: Scene, rays: F32, cloudiness: float) -> F32:
     return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+_FIXED = {  # colours that override a quad's own on parts of it
+    "frame": (0.85, 0.85, 0.82),
+    "car_window": (0.12, 0.14, 0.17),
+    "tyre": (0.05, 0.05, 0.05),
+    "board_black": (0.06, 0.06, 0.06),
+    "board_white": (0.92, 0.92, 0.92),
+}
+
+
 def shade_visible(
     scene: Scene,
     hits: Hits,
@@ -109,15 +118,21 @@ def shade_visible(
     exposure: float,
     cloudiness: float,
     board: BoardSpec | None = None,
-) -> F32:
-    """Linear-ish RGB in [0, 1], (H, W, 3) float32, before blur and noise."""
+) -> npt.NDArray[np.uint8]:
+    """The visible colour of every ray, (H, W, 3) uint8 RGB, before blur and noise.
+
+    Colour = palette colour (a quad's own, or a part's: window glass and frames, car windows
+    and tyres, the printed squares) x luminance (texture, face lighting, exposure). Works on
+    planes of the image (one channel at a time), the fast layout for numpy and OpenCV.
+    """
     import cv2
 
     qt = quad_table(scene)
     h, w = hits.quad.shape
     sky = hits.quad < 0
+    sky_rgb = _sky_colour(scene, rays, cloudiness) if np.any(sky) else None
     if qt.n == 0 or np.all(sky):
-        return _sky_colour(scene, rays, cloudiness)
+        return cv2.convertScaleAbs(sky_rgb, alpha=255.0)  # type: ignore[arg-type]
     q = np.maximum(hits.quad, 0).astype(np.intp)
     u, v = hits.u, hits.v
     mat8, du, dv = qt.materials_at(q.ravel(), u.ravel(), v.ravel())
@@ -137,37 +152,44 @@ def shade_visible(
     noise = cv2.remap(atlas, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     lum = np.take(contrast, mat) * noise
     lum += np.float32(1.0)
-    col = np.take(qt.colour, q, axis=0)  # (H, W, 3)
-    lum_f, col_f, mat_f = lum.reshape(-1), col.reshape(-1, 3), mat.reshape(-1)
+    # palette: the quads' colours, each quad's window glass, then the fixed part colours
+    n = qt.n
+    tint = (0.9 + 0.2 * (qt.tex[:, 0] % 1.0))[:, None]
+    glass = np.array([0.16, 0.21, 0.28], dtype=np.float32) * tint
+    fixed = np.array(list(_FIXED.values()), dtype=np.float32)
+    palette = np.concatenate([qt.colour, glass, fixed]).astype(np.float32)
+    fixed_id = {name: 2 * n + i for i, name in enumerate(_FIXED)}
+    ci = q.copy()
+    ci_f, lum_f, mat_f = ci.reshape(-1), lum.reshape(-1), mat.reshape(-1)
     q_f, v_f = q.reshape(-1), v.reshape(-1)
     sky_f = sky.reshape(-1)
     sel = np.flatnonzero((mat_f == MATERIALS["glass"].id) & ~sky_f)
     if len(sel):
         a, b = du[sel], dv[sel]
-        w_half = qt.windows[q_f[sel], 4] / 2
-        h_half = qt.windows[q_f[sel], 5] / 2
+        qs = q_f[sel]
+        w_half = qt.windows[qs, 4] / 2
+        h_half = qt.windows[qs, 5] / 2
         frame = (np.abs(a) > w_half - 0.07) | (np.abs(b) > h_half - 0.07) | (np.abs(a) < 0.03)
-        tint = (0.9 + 0.2 * (qt.tex[q_f[sel], 0] % 1.0))[:, None]
-        glass = np.array([0.16, 0.21, 0.28], dtype=np.float32) * tint
-        glass[frame] = np.array([0.85, 0.85, 0.82], dtype=np.float32)
-        col_f[sel] = glass
+        own = qt.windows[qs, 7] <= 0  # a glass quad of its own keeps its colour
+        ci_f[sel] = np.where(frame, fixed_id["frame"], np.where(own, qs, qs + n))
         lum_f[sel] += np.where(frame, 0.0, 0.6 * (0.5 - 0.5 * b / np.maximum(h_half, 1e-3)))
     sel = np.flatnonzero((mat_f == MATERIALS["car"].id) & ~sky_f)
     if len(sel):
         rel = v_f[sel] / qt.half_v[q_f[sel]]
         lum_f[sel] += 0.4 * np.exp(-(((rel + 0.2) / 0.12) ** 2))
         vertical = np.abs(qt.e2[q_f[sel], 1]) > 0.9
-        col_f[sel[vertical & (rel < -0.25)]] = np.array([0.12, 0.14, 0.17], dtype=np.float32)
-        col_f[sel[vertical & (rel > 0.6)]] = np.array([0.05, 0.05, 0.05], dtype=np.float32)
+        ci_f[sel[vertical & (rel < -0.25)]] = fixed_id["car_window"]
+        ci_f[sel[vertical & (rel > 0.6)]] = fixed_id["tyre"]
     if board is not None:
         sel = np.flatnonzero((mat_f == MATERIALS["board"].id) & ~sky_f)
         black, _ = _board_squares(hits.u.reshape(-1)[sel], v_f[sel], board)
-        col_f[sel] = np.where(black[:, None], np.float32(0.06), np.float32(0.92))
+        ci_f[sel] = np.where(black, fixed_id["board_black"], fixed_id["board_white"])
     lum *= np.take(qt.brightness, q)
-    lum *= np.float32(exposure)
-    out = col * lum[..., None]
-    if np.any(sky):
-        cv2.copyTo(_sky_colour(scene, rays, cloudiness), sky.view(np.uint8), out)
+    lum *= np.float32(exposure * 255.0)
+    planes = [cv2.convertScaleAbs(np.take(palette[:, c], ci) * lum) for c in range(3)]
+    out = cv2.merge(planes)
+    if sky_rgb is not None:
+        cv2.copyTo(cv2.convertScaleAbs(sky_rgb, alpha=255.0), sky.view(np.uint8), out)
     return out
 
 
