@@ -203,3 +203,25 @@ def test_workers_do_not_change_the_result(data_dir: pathlib.Path, tmp_path: path
     loaded = train(_config(data_dir, tmp_path / "w1", epochs=2, workers=1), progress=False)
     a, b = inline.network.state_dict(), loaded.network.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.slow
+def test_augmented_beats_regular_when_thermal_depends_on_the_weather(
+    tmp_path: pathlib.Path,
+) -> None:
+    # the tiny dataset's temperatures carry an offset of 0.8 x the last day's mean air
+    # temperature, which no image shows: only the augmented network can predict it
+    data = write_tiny_dataset(tmp_path / "data", n_per_split=(32, 8, 0), size_hw=(32, 48))
+    best = {}
+    for arch in ("regular", "augmented"):
+        config = TrainConfig(
+            data=data,
+            out=tmp_path / arch,
+            arch=arch,
+            width=1 / 8,  # type: ignore[arg-type]
+            epochs=25,
+            patience=0,
+        )
+        best[arch] = train(config, progress=False).best_val_l1
+    # measured: 7.6 °C regular, 1.5 °C augmented (L1 x 40 °C)
+    assert best["augmented"] < 0.5 * best["regular"], best
