@@ -170,11 +170,11 @@ def test_width_multiplier_scales_channels() -> None:
     assert _count(net) < REGULAR_PARAMS / 50
 
 
-def test_one_optimiser_step_reduces_the_loss() -> None:
+def test_one_optimiser_step_reduces_the_loss(device: str) -> None:
     torch.manual_seed(0)
-    net = build_network("augmented", width=1 / 8)
-    x = torch.randn(2, 1, 32, 32)
-    w = torch.randn(2, GLOBAL_DIM)
+    net = build_network("augmented", width=1 / 8).to(device)
+    x = torch.randn(2, 1, 32, 32, device=device)
+    w = torch.randn(2, GLOBAL_DIM, device=device)
     target = torch.tanh(0.5 * x)  # a learnable pixel-wise relation
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
 
