@@ -374,7 +374,7 @@ def calibrate_rig(
             rms={"rgb": cameras["rgb"].rms_px, "thermal": cameras["thermal"].rms_px, "stereo": stereo.rms_px},
             std={
                 "rgb": cameras["rgb"].std,
-                "thermal": cameras["thermal"].std,
+                "thermal": {**cameras["thermal"].std, **stereo.thermal_std},
                 "t_m": stereo.t_std_m.tolist(),
                 "t_spread_m": stereo.t_spread_m.tolist(),
                 "rotation_deg": stereo.rotation_std_deg,

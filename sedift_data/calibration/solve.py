@@ -193,6 +193,7 @@ class StereoSolution:
         method: ``fix-intrinsic``, ``joint`` or ``constrained``.
         rgb, thermal: the cameras (changed only by the joint refinement).
         constraints: what was held fixed.
+        thermal_std: standard deviations of the refined thermal fx, fy, cx, cy (refine-thermal).
     """
 
     R: Array
@@ -207,6 +208,7 @@ class StereoSolution:
     rgb: Camera
     thermal: Camera
     constraints: dict[str, Any] = field(default_factory=dict)
+    thermal_std: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -221,6 +223,7 @@ class StereoSolution:
             "rotation_std_deg": self.rotation_std_deg,
             "method": self.method,
             "constraints": self.constraints,
+            "thermal_std": self.thermal_std,
         }
 
 
@@ -353,10 +356,13 @@ def calibrate_stereo(
         math.sqrt((math.radians(float(np.sqrt(np.mean(np.square(angles))))) / math.sqrt(n)) ** 2 + sum(pp_terms))
     )
     t_std = spread / math.sqrt(n)
+    th_std: dict[str, float] = {}
     if fit_std is not None:
         # the least-squares fit's own covariance (it includes the refined thermal camera)
         rot_std = float(fit_std["rotation_deg"])  # type: ignore[arg-type]
         t_std = np.asarray(fit_std["t_m"], dtype=np.float64)
+        if "thermal" in fit_std:
+            th_std = dict(zip(("fx", "fy", "cx", "cy"), map(float, fit_std["thermal"]), strict=True))  # type: ignore[arg-type]
     return StereoSolution(
         R=np.asarray(R, dtype=np.float64),
         t=np.asarray(t, dtype=np.float64),
@@ -370,4 +376,5 @@ def calibrate_stereo(
         rgb=cam_rgb,
         thermal=cam_th,
         constraints=constraints,
+        thermal_std=th_std,
     )

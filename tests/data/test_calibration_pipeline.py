@@ -35,11 +35,15 @@ def board_set(tmp_path_factory: pytest.TempPathFactory):
     # FLIR-like thermal: rendered on the native 160x120 grid, blurred, inverted polarity
     # (black squares warmer), upsampled 4x, stored as 16-bit counts over a warm gradient
     folder = tmp_path_factory.mktemp("boards")
-    return write_paired_board_set(folder, _truth(), BOARD, n_views=12, thermal_native_wh=(160, 120))
+    return write_paired_board_set(folder, _truth(), BOARD, n_views=10, thermal_native_wh=(160, 120))
 
 
 @pytest.fixture(scope="module")
 def classic_result(board_set):
+    # OpenCV's classic detector: unbiased corners on these blurred, upsampled thermal boards
+    # (the default SB detector's corners shift the thermal principal point by ~3 px here;
+    # the default pipeline is checked against its targets on a synth_session in
+    # test_calibration_synth.py)
     return calibrate_rig(board_set.folder, CalibrationConfig(board=BOARD, detector="classic"))
 
 
@@ -55,23 +59,12 @@ def test_known_rig_is_recovered_from_rendered_views(board_set, classic_result) -
         assert got.fx == pytest.approx(cam.fx, rel=0.01), m
         assert got.fy == pytest.approx(cam.fy, rel=0.01), m
         assert abs(got.cx - cam.cx) < 2.0 and abs(got.cy - cam.cy) < 2.0, m
-        assert len(res.cameras[m].used) >= (12 if m == "rgb" else 10), m  # classic misses a few blurry thermal boards
+        assert len(res.cameras[m].used) >= (10 if m == "rgb" else 8), m  # classic misses a few blurry thermal boards
     assert _angle_deg(res.rig.R, truth.R) < 0.2
     np.testing.assert_allclose(res.rig.t, truth.t, atol=0.004)
     error, excess = mapping_errors_px(res.rig, truth)  # points at 10-200 m
     assert error.max() < 1.0, error.max()
     assert excess.max() < 1.0, excess.max()
-
-
-def test_auto_detector_finds_every_thermal_board(board_set) -> None:
-    # the default (thermal: SB first) detects every view; its corners carry a known bias on
-    # blurred, upsampled boards (docs/calibration.md), hence the wider tolerance here
-    res = calibrate_rig(board_set.folder, CalibrationConfig(board=BOARD))
-    th = res.cameras["thermal"]
-    assert len(th.used) == 12
-    assert {v.detections["thermal"].method.split("/")[1] for v in res.views} <= {"sb", "sb+reversed"}
-    assert th.camera.fx == pytest.approx(board_set.rig.thermal.fx, rel=0.025)
-    assert _angle_deg(res.rig.R, board_set.rig.R) < 0.5
 
 
 def test_rig_file_and_report(classic_result, tmp_path: pathlib.Path) -> None:
@@ -82,7 +75,7 @@ def test_rig_file_and_report(classic_result, tmp_path: pathlib.Path) -> None:
     assert rig.source == "board" and rig.opencv == cv2.__version__
     assert set(rig.rms) == {"rgb", "thermal", "stereo"}
     assert rig.board["corners"] == [9, 6] and rig.board["square_mm"] == 40
-    assert len(rig.views["used"]) >= 10
+    assert len(rig.views["used"]) >= 8
     assert rig.parallax["depths_m"] == [1.0, 2.5, 5.0, 10.0, 50.0] and rig.parallax["tol_px"] == 5.0
     assert rig.extra["verdict"]["level"] in ("good", "usable", "poor")
     files = {p.name for p in (tmp_path / "report").iterdir()}

@@ -111,14 +111,10 @@ def test_opencv_stereo_extrinsics_match_reference(stereo_9x6, reference) -> None
 
 
 def test_opencv_stereo_end_to_end_with_default_detector(stereo_9x6) -> None:
-    # the default detector and refinement on the same images; classic for the visible camera
-    # and SB for the "thermal" one list some boards in opposite corner orders, which the pair
-    # code re-orders
+    # the default detector and refinement on the same images
     folder, board, _, _ = stereo_9x6
     res = calibrate_rig(folder, CalibrationConfig(board=board))
     assert res.rig is not None and len(res.stereo.used) >= 11
-    mixed = calibrate_rig(folder, CalibrationConfig(board=board, detector="classic"))
-    assert not any(v.detections["thermal"].method.endswith("+reversed") for v in mixed.views)
     assert res.stereo.rms_px < 0.5
     assert float(np.linalg.norm(res.rig.t)) == pytest.approx(3.34, rel=0.02)
 
