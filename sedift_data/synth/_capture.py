@@ -7,6 +7,7 @@ compare the thermal appearance of one scene under different weather histories.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from datetime import datetime
@@ -37,6 +38,8 @@ __all__ = [
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 Layout = Literal["flir", "paired"]
+
+logger = logging.getLogger(__name__)
 
 MIN_POINTS = 24
 _CELL_ORDER = (4, 0, 8, 2, 6, 1, 7, 3, 5)  # centre, corners, then edges
@@ -183,7 +186,7 @@ def _sample_points(
     tw, th_ = cam_th.size_wh
     far_pts: list[dict[str, Any]] = []
     near_pts: list[dict[str, Any]] = []
-    for _ in range(6):
+    for round_ in range(20):
         xy = np.stack([rng.uniform(0, w - 1, 600), rng.uniform(0, h - 1, 600)], axis=1)
         n = rig.rgb.undistort_normalized(xy)
         hits = cast_points(scene, n)
@@ -221,8 +224,13 @@ def _sample_points(
                 "material": MATERIAL_BY_ID[int(mats[j])].name,
             }
             (far_pts if z[i] > FAR_M else near_pts).append(rec)
-        if len(far_pts) >= 12 and len(far_pts) + len(near_pts) >= 32:
+        total = len(far_pts) + len(near_pts)
+        if (len(far_pts) >= 12 and total >= 32) or (round_ >= 5 and total >= MIN_POINTS):
             break
+    if len(far_pts) + len(near_pts) < MIN_POINTS:
+        logger.warning(
+            "only %d truth points found in a %s scene", len(far_pts) + len(near_pts), scene.category
+        )
     chosen = far_pts[:12]
     chosen += near_pts[: 32 - len(chosen)]
     chosen += far_pts[12 : 12 + max(0, 32 - len(chosen))]
