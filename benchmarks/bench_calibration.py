@@ -42,7 +42,10 @@ def main() -> int:
         _, dt = _timed(synth_session, session, SynthConfig(captures=0, boards=15, workers=1))
         rows.append(("synth: render 15 FLIR board captures", "", dt))
         truth = json.loads((session / "truth.json").read_text())
-        board = BoardSpec(corners=tuple(truth["board"]["inner_corners"]), square_mm=truth["board"]["square_m"] * 1000)
+        board = BoardSpec(
+            corners=tuple(truth["board"]["inner_corners"]),
+            square_mm=truth["board"]["square_m"] * 1000,
+        )
         sources, modalities = find_board_views(session / "boards")
         for det in ("auto", "classic"):
             views, dt = _timed(detect_views, sources, board, modalities=modalities, detector=det)
@@ -54,8 +57,12 @@ def main() -> int:
             dets = {v.name: v.detections[m] for v in views if m in v.detections}
             cams[m], dt = _timed(calibrate_camera, dets, board, views[0].sizes_wh[m])
             rows.append((f"calibrateCamera {m}", f"{len(dets)} views", dt))
-        for label, kw in (("fix-intrinsic", {}), ("refine thermal", {"refine_thermal": True}),
-                          ("joint", {"joint": True}), ("t_z = 0", {"tz_zero": True})):
+        for label, kw in (
+            ("fix-intrinsic", {}),
+            ("refine thermal", {"refine_thermal": True}),
+            ("joint", {"joint": True}),
+            ("t_z = 0", {"tz_zero": True}),
+        ):
             _, dt = _timed(calibrate_stereo, cams["rgb"], cams["thermal"], board, **kw)
             rows.append((f"stereo {label}", "", dt))
         result, dt = _timed(calibrate_rig, session / "boards", CalibrationConfig(board=board))
@@ -68,7 +75,11 @@ def main() -> int:
             (pathlib.Path(tmp) / "thermal").mkdir()
             for f in sorted(uav.glob("*.jpg")):
                 os.symlink(f, pathlib.Path(tmp) / "thermal" / f.name)
-            res, dt = _timed(calibrate_rig, tmp, CalibrationConfig(board=BoardSpec(corners=(6, 5), square_mm=100)))
+            res, dt = _timed(
+                calibrate_rig,
+                tmp,
+                CalibrationConfig(board=BoardSpec(corners=(6, 5), square_mm=100)),
+            )
             n = sum("thermal" in v.detections for v in res.views)
             rows.append(("uav_rgbt_6x5 thermal: calibrate_rig", f"{n}/47 views", dt))
     width = max(len(r[0]) for r in rows)

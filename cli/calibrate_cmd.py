@@ -23,7 +23,7 @@ def _parse_corners(ctx: click.Context, param: click.Parameter, value: str) -> tu
     type=click.Choice(["chessboard", "circles", "acircles", "charuco"]),
     default="chessboard",
     show_default=True,
-    help="Board type: chessboard, symmetric (circles) or asymmetric (acircles) circle grid, ChArUco.",
+    help="Board: chessboard, symmetric (circles) / asymmetric (acircles) circle grid, ChArUco.",
 )
 @click.option(
     "--corners",
@@ -32,33 +32,90 @@ def _parse_corners(ctx: click.Context, param: click.Parameter, value: str) -> tu
     callback=_parse_corners,
     help="Pattern size COLSxROWS: inner corners (chessboard, ChArUco) or circles (grids).",
 )
-@click.option("--square-mm", type=float, default=25.0, show_default=True, help="Square size (circle spacing for grids), mm.")
-@click.option("--marker-mm", type=float, default=None, help="ChArUco marker side, mm (default 0.75 x square).")
-@click.option("--dictionary", default="DICT_4X4_50", show_default=True, help="ChArUco ArUco dictionary name.")
+@click.option(
+    "--square-mm",
+    type=float,
+    default=25.0,
+    show_default=True,
+    help="Square size (circle spacing for grids), mm.",
+)
+@click.option(
+    "--marker-mm", type=float, default=None, help="ChArUco marker side, mm (default 0.75 x square)."
+)
+@click.option(
+    "--dictionary", default="DICT_4X4_50", show_default=True, help="ChArUco ArUco dictionary name."
+)
 @click.option(
     "--detector",
     type=click.Choice(["auto", "classic", "sb"]),
     default="auto",
     show_default=True,
-    help="Chessboard detector: auto (SB then classic, over pre-processing variants), classic (OpenCV's samples), sb.",
+    help="Chessboard detector: auto (SB then classic, over pre-processing variants), "
+    "classic (OpenCV's samples), sb.",
 )
-@click.option("--subpix-win", type=int, default=None, help="cornerSubPix half-window of the classic detector (default: adapted to the squares; 11 = OpenCV samples).")
-@click.option("--fix-k3", is_flag=True, help="Hold the k3 distortion coefficient at 0 (both cameras).")
-@click.option("--no-reject", is_flag=True, help="Keep every view (no outlier rejection by per-view error).")
-@click.option("--reject-factor", type=float, default=3.0, show_default=True, help="Drop views whose error exceeds this many times the median.")
-@click.option("--reject-min-px", type=float, default=1.0, show_default=True, help="Never drop a view whose error is below this (px).")
-@click.option("--min-views", type=int, default=3, show_default=True, help="Fewest views (and pairs) to solve with.")
+@click.option(
+    "--subpix-win",
+    type=int,
+    default=None,
+    help="cornerSubPix half-window of the classic detector (default: adapted to the squares; "
+    "11 = OpenCV samples).",
+)
+@click.option(
+    "--fix-k3", is_flag=True, help="Hold the k3 distortion coefficient at 0 (both cameras)."
+)
+@click.option(
+    "--no-reject", is_flag=True, help="Keep every view (no outlier rejection by per-view error)."
+)
+@click.option(
+    "--reject-factor",
+    type=float,
+    default=3.0,
+    show_default=True,
+    help="Drop views whose error exceeds this many times the median.",
+)
+@click.option(
+    "--reject-min-px",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Never drop a view whose error is below this (px).",
+)
+@click.option(
+    "--min-views",
+    type=int,
+    default=3,
+    show_default=True,
+    help="Fewest views (and pairs) to solve with.",
+)
 @click.option(
     "--refine",
     type=click.Choice(["thermal", "joint", "none"]),
     default="thermal",
     show_default=True,
-    help="After the stereo solve: refine the thermal camera with the pose (RGB fixed), both cameras (joint), or nothing.",
+    help="After the stereo solve: refine the thermal camera with the pose (RGB fixed), "
+    "both cameras (joint), or nothing.",
 )
-@click.option("--baseline-mm", type=float, default=None, help="Fix the baseline length to this measured value (mm); direction is solved.")
+@click.option(
+    "--baseline-mm",
+    type=float,
+    default=None,
+    help="Fix the baseline length to this measured value (mm); direction is solved.",
+)
 @click.option("--tz-zero", is_flag=True, help="Constrain the translation's z component to 0.")
-@click.option("--min-depth-m", type=float, default=2.5, show_default=True, help="Depth of the headline parallax bound (m).")
-@click.option("--parallax-tol-px", type=float, default=5.0, show_default=True, help="Parallax tolerance: report the depth beyond which the bound stays below it (px).")
+@click.option(
+    "--min-depth-m",
+    type=float,
+    default=2.5,
+    show_default=True,
+    help="Depth of the headline parallax bound (m).",
+)
+@click.option(
+    "--parallax-tol-px",
+    type=float,
+    default=5.0,
+    show_default=True,
+    help="Parallax tolerance: report the depth beyond which the bound stays below it (px).",
+)
 @click.option(
     "--out",
     type=click.Path(path_type=pathlib.Path, dir_okay=False),
@@ -66,10 +123,31 @@ def _parse_corners(ctx: click.Context, param: click.Parameter, value: str) -> tu
     show_default=True,
     help="Where to write the rig file (or the camera file when only one modality is present).",
 )
-@click.option("--report", "report_dir", type=click.Path(path_type=pathlib.Path, file_okay=False), default=None, help="Also write the report (PNGs, report.json, parallax table, verdict) into this folder.")
-@click.option("--from-pip", is_flag=True, help="No board: build the rig from the FLIR PiP record of the FLIR files given as INPUTS.")
-@click.option("--thermal-fov-deg", type=float, default=None, help="--from-pip: thermal field of view on the long side (default: from the files, else 55).")
-@click.option("--pip-baseline-mm", type=float, default=10.0, show_default=True, help="--from-pip: assumed baseline (the PiP record holds none), mm.")
+@click.option(
+    "--report",
+    "report_dir",
+    type=click.Path(path_type=pathlib.Path, file_okay=False),
+    default=None,
+    help="Also write the report (PNGs, report.json, parallax table, verdict) into this folder.",
+)
+@click.option(
+    "--from-pip",
+    is_flag=True,
+    help="No board: build the rig from the FLIR PiP record of the FLIR files given as INPUTS.",
+)
+@click.option(
+    "--thermal-fov-deg",
+    type=float,
+    default=None,
+    help="--from-pip: thermal field of view on the long side (default: from the files, else 55).",
+)
+@click.option(
+    "--pip-baseline-mm",
+    type=float,
+    default=10.0,
+    show_default=True,
+    help="--from-pip: assumed baseline (the PiP record holds none), mm.",
+)
 def calibrate(
     inputs: tuple[pathlib.Path, ...],
     board_kind: str,
@@ -115,13 +193,21 @@ def calibrate(
         from sedift_data.calibration.pip import rig_from_pip_files
         from sedift_data.rig import write_rig
 
-        rig = rig_from_pip_files(list(inputs), thermal_fov_deg=thermal_fov_deg, baseline_m=pip_baseline_mm / 1000)
+        rig = rig_from_pip_files(
+            list(inputs), thermal_fov_deg=thermal_fov_deg, baseline_m=pip_baseline_mm / 1000
+        )
         write_rig(rig, out)
         p = rig.parallax
         click.echo(f"source     factory-pip ({len(inputs)} file(s))")
         click.echo(f"rgb fx     {rig.rgb.fx:.2f} px ({rig.rgb.size_wh[0]}x{rig.rgb.size_wh[1]})")
-        click.echo(f"thermal fx {rig.thermal.fx:.2f} px ({rig.thermal.size_wh[0]}x{rig.thermal.size_wh[1]})")
-        click.echo(f"parallax   {p['bound_px'][1]:.2f} px at 2.5 m (assumed {pip_baseline_mm:g} mm baseline)")
+        click.echo(
+            f"thermal fx {rig.thermal.fx:.2f} px "
+            f"({rig.thermal.size_wh[0]}x{rig.thermal.size_wh[1]})"
+        )
+        click.echo(
+            f"parallax   {p['bound_px'][1]:.2f} px at 2.5 m "
+            f"(assumed {pip_baseline_mm:g} mm baseline)"
+        )
         click.echo(f"wrote      {out}")
         return
     if len(inputs) != 1:
@@ -166,10 +252,14 @@ def calibrate(
         bar.update(done - bar.n)
 
     try:
-        result = run_calibration(inputs[0], config, out=out, report_dir=report_dir, progress=progress)
+        result = run_calibration(
+            inputs[0], config, out=out, report_dir=report_dir, progress=progress
+        )
     finally:
         bar.close()
     click.echo(format_summary(result))
-    click.echo(f"{'wrote':<22}  {out}" + ("" if result.rig is not None else " (camera file: one modality)"))
+    click.echo(
+        f"{'wrote':<22}  {out}" + ("" if result.rig is not None else " (camera file: one modality)")
+    )
     if report_dir is not None:
         click.echo(f"{'report':<22}  {report_dir}")

@@ -16,8 +16,8 @@ tolerance has a closed form. ``Z`` is the depth along the RGB optical axis (not 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 

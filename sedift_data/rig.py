@@ -95,7 +95,9 @@ class Camera:
         if not (K[0, 0] > 0 and K[1, 1] > 0):
             raise ValueError(f"focal lengths must be > 0, got fx={K[0, 0]}, fy={K[1, 1]}")
         if not np.allclose(K[2], [0.0, 0.0, 1.0]) or K[1, 0] != 0.0:
-            raise ValueError(f"K must be upper triangular with last row [0, 0, 1], got {K.tolist()}")
+            raise ValueError(
+                f"K must be upper triangular with last row [0, 0, 1], got {K.tolist()}"
+            )
         if len(self.size_wh) != 2:
             raise ValueError(f"size_wh must be (width, height), got {self.size_wh}")
         w, h = (int(v) for v in self.size_wh)
@@ -130,8 +132,12 @@ class Camera:
     def fov_deg(self) -> tuple[float, float]:
         """Horizontal and vertical field of view in degrees (pinhole, ignoring distortion)."""
         w, h = self.size_wh
-        fov_x = math.degrees(math.atan((self.cx + 0.5) / self.fx) + math.atan((w - 0.5 - self.cx) / self.fx))
-        fov_y = math.degrees(math.atan((self.cy + 0.5) / self.fy) + math.atan((h - 0.5 - self.cy) / self.fy))
+        fov_x = math.degrees(
+            math.atan((self.cx + 0.5) / self.fx) + math.atan((w - 0.5 - self.cx) / self.fx)
+        )
+        fov_y = math.degrees(
+            math.atan((self.cy + 0.5) / self.fy) + math.atan((h - 0.5 - self.cy) / self.fy)
+        )
         return fov_x, fov_y
 
     @classmethod
@@ -281,7 +287,9 @@ class Rig:
         return replace(
             self,
             rgb=self.rgb if rgb_size_wh is None else self.rgb.scaled(rgb_size_wh),
-            thermal=self.thermal if thermal_size_wh is None else self.thermal.scaled(thermal_size_wh),
+            thermal=self.thermal
+            if thermal_size_wh is None
+            else self.thermal.scaled(thermal_size_wh),
         )
 
     def rotated(self, quarter_turns: int) -> Rig:
@@ -427,8 +435,23 @@ class Rig:
             thermal = Camera.from_dict(d["thermal"])
         except (ValueError, TypeError) as err:
             raise ValueError(f"thermal camera: {err}") from err
-        known = {"schema", "source", "rgb", "thermal", "R", "t", "baseline_m", "rgb_from_thermal",
-                 "rms", "std", "board", "views", "parallax", "opencv", "notes"}
+        known = {
+            "schema",
+            "source",
+            "rgb",
+            "thermal",
+            "R",
+            "t",
+            "baseline_m",
+            "rgb_from_thermal",
+            "rms",
+            "std",
+            "board",
+            "views",
+            "parallax",
+            "opencv",
+            "notes",
+        }
         return cls(
             rgb=rgb,
             thermal=thermal,
@@ -513,10 +536,12 @@ def dumps_rig_json(obj: Any, _indent: int = 0) -> str:
     if isinstance(obj, Mapping):
         if not obj:
             return "{}"
-        items = [f"{inner}{json.dumps(str(k))}: {dumps_rig_json(v, _indent + 1)}" for k, v in obj.items()]
+        items = [
+            f"{inner}{json.dumps(str(k))}: {dumps_rig_json(v, _indent + 1)}" for k, v in obj.items()
+        ]
         return "{\n" + ",\n".join(items) + "\n" + pad + "}" + ("\n" if _indent == 0 else "")
-    if isinstance(obj, (list, tuple)):
-        if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in obj):
+    if isinstance(obj, list | tuple):
+        if all(isinstance(v, int | float | np.number) and not isinstance(v, bool) for v in obj):
             return "[" + ", ".join(_scalar_json(np.asarray(v).item()) for v in obj) + "]"
         items = [inner + dumps_rig_json(v, _indent + 1) for v in obj]
         return "[\n" + ",\n".join(items) + "\n" + pad + "]"

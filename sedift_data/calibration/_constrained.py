@@ -1,10 +1,10 @@
-"""Stereo pose with a fixed baseline length and/or t_z = 0, optionally refining the thermal
-camera with the RGB camera held fixed.
+"""Stereo pose with a fixed baseline / t_z = 0, optionally refining the thermal camera.
 
-OpenCV's stereoCalibrate can neither hold parts of t fixed nor refine one camera only, so this
-fits R, the free part of t, every board pose (in the RGB frame) and optionally the thermal
-intrinsics by least squares on the reprojection errors of both cameras. t is parametrised as ``b * (cos(el) cos(az), cos(el) sin(az), sin(el))``: ``b`` is
-fixed for a measured baseline, ``el = 0`` for t_z = 0.
+The RGB camera is held fixed. OpenCV's stereoCalibrate can neither hold parts of t fixed nor
+refine one camera only, so this fits R, the free part of t, every board pose (in the RGB
+frame) and optionally the thermal intrinsics by least squares on the reprojection errors of
+both cameras. t is parametrised as ``b * (cos(el) cos(az), cos(el) sin(az), sin(el))``: ``b``
+is fixed for a measured baseline, ``el = 0`` for t_z = 0.
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ def _t_from(params: Array, baseline_m: float | None, tz_zero: bool) -> Array:
         return params[:3].copy()
     az = params[0]
     el = 0.0 if tz_zero else params[1]
-    return baseline_m * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    return baseline_m * np.array(
+        [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+    )
 
 
 def _t_params(t: Array, baseline_m: float | None, tz_zero: bool) -> Array:
@@ -77,7 +79,11 @@ def solve_constrained(
     tp0 = _t_params(np.asarray(t0, dtype=np.float64).ravel(), baseline_m, tz_zero)
     n_t = 3 + len(tp0)
     n_dist = (4 if fix_k3 else 5) if refine_thermal else 0
-    intr0 = np.r_[K2[0, 0], K2[1, 1], K2[0, 2], K2[1, 2], d2[:n_dist]] if refine_thermal else np.zeros(0)
+    intr0 = (
+        np.r_[K2[0, 0], K2[1, 1], K2[0, 2], K2[1, 2], d2[:n_dist]]
+        if refine_thermal
+        else np.zeros(0)
+    )
     n_rig = n_t + len(intr0)
     poses = np.concatenate([np.r_[rgb.rvecs[n], rgb.tvecs[n]] for n in names])
     x0 = np.r_[rvec0.ravel(), tp0, intr0, poses]
@@ -114,14 +120,18 @@ def solve_constrained(
     res = fit.fun
     per_view, row = {}, 0
     for n, m in zip(names, sizes, strict=True):
-        per_view[n] = float(np.sqrt(np.mean(np.square(res[row : row + 4 * m]).reshape(-1, 2).sum(axis=1))))
+        per_view[n] = float(
+            np.sqrt(np.mean(np.square(res[row : row + 4 * m]).reshape(-1, 2).sum(axis=1)))
+        )
         row += 4 * m
     rms = float(np.sqrt(np.mean(np.square(res).reshape(-1, 2).sum(axis=1))))
     std = _fit_std(fit.jac, res, len(fit.x))
     # propagate the t parametrisation (angles / fixed length) to the std of t itself
     eps = 1e-7
     tp = fit.x[3:n_t]
-    J_t = np.stack([(_t_from(tp + eps * e, baseline_m, tz_zero) - t) / eps for e in np.eye(len(tp))], axis=1)
+    J_t = np.stack(
+        [(_t_from(tp + eps * e, baseline_m, tz_zero) - t) / eps for e in np.eye(len(tp))], axis=1
+    )
     cov_tp = std["cov"][3:n_t, 3:n_t]
     out_std: dict[str, Array | float] = {
         "rotation_deg": float(np.degrees(np.sqrt(np.trace(std["cov"][:3, :3])))),

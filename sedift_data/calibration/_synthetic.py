@@ -18,13 +18,19 @@ import numpy.typing as npt
 from sedift_data.calibration.boards import BoardSpec
 from sedift_data.rig import Camera, Rig
 
-__all__ = ["SyntheticBoardSet", "board_poses", "mapping_errors_px", "render_board", "write_paired_board_set"]
+__all__ = [
+    "SyntheticBoardSet",
+    "board_poses",
+    "mapping_errors_px",
+    "render_board",
+    "write_paired_board_set",
+]
 
 Array = npt.NDArray[np.float64]
 
 
 def _pattern(P: Array, board: BoardSpec, *, margin_squares: float = 1.0) -> Array:
-    """Board reflectance at board-plane points (N, 2): chessboard 0/1, white margin, grey outside."""
+    """Reflectance at board-plane points (N, 2): squares 0/1, white margin, grey outside."""
     s = board.square_m
     cols, rows = board.corners
     ix = np.floor(P[:, 0] / s).astype(np.int64) + 1
@@ -32,8 +38,11 @@ def _pattern(P: Array, board: BoardSpec, *, margin_squares: float = 1.0) -> Arra
     inside = (ix >= 0) & (ix <= cols) & (iy >= 0) & (iy <= rows)
     value = np.where((ix + iy) % 2 == 0, 0.0, 1.0)  # square (0, 0) black, as OpenCV's boards
     lo = -s - margin_squares * s
-    in_margin = (P[:, 0] >= lo) & (P[:, 0] <= (cols + margin_squares) * s) & (P[:, 1] >= lo) & (
-        P[:, 1] <= (rows + margin_squares) * s
+    in_margin = (
+        (P[:, 0] >= lo)
+        & (P[:, 0] <= (cols + margin_squares) * s)
+        & (P[:, 1] >= lo)
+        & (P[:, 1] <= (rows + margin_squares) * s)
     )
     out = np.full(len(P), 0.35)
     out[in_margin] = 1.0
@@ -45,7 +54,9 @@ _MAP_CACHE: dict[tuple[object, ...], tuple[Array, Array]] = {}
 _TEXTURE_PX_PER_SQUARE = 24
 
 
-def _texture(board: BoardSpec, margin_squares: float = 1.0) -> tuple[npt.NDArray[np.float32], Array]:
+def _texture(
+    board: BoardSpec, margin_squares: float = 1.0
+) -> tuple[npt.NDArray[np.float32], Array]:
     """The board pattern as an image and its (3, 3) board_from_texture map (metres)."""
     cols, rows = board.corners
     n = _TEXTURE_PX_PER_SQUARE
@@ -56,7 +67,9 @@ def _texture(board: BoardSpec, margin_squares: float = 1.0) -> tuple[npt.NDArray
     u, v = np.meshgrid(np.arange(w), np.arange(h))
     P = np.stack([lo + (u.ravel() + 0.5) * s / n, lo + (v.ravel() + 0.5) * s / n], axis=1)
     tex = _pattern(P, board, margin_squares=margin_squares).reshape(h, w).astype(np.float32)
-    board_from_tex = np.array([[s / n, 0, lo + 0.5 * s / n], [0, s / n, lo + 0.5 * s / n], [0, 0, 1]])
+    board_from_tex = np.array(
+        [[s / n, 0, lo + 0.5 * s / n], [0, s / n, lo + 0.5 * s / n], [0, 0, 1]]
+    )
     return tex, board_from_tex
 
 
@@ -110,10 +123,17 @@ def render_board(
     image_from_board = fine.K @ np.c_[Rb[:, 0], Rb[:, 1], tb]
     H = image_from_board @ board_from_tex
     ideal = cv2.warpPerspective(
-        tex, H, fine.size_wh, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.35
+        tex,
+        H,
+        fine.size_wh,
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.35,
     )
     mx, my = _distortion_map(fine)
-    img = cv2.remap(ideal, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.35)
+    img = cv2.remap(
+        ideal, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.35
+    )
     return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
 
 
@@ -142,7 +162,10 @@ def board_poses(
             raise RuntimeError("could not place the board in both views; widen distance_m")
         tilt = np.radians(rng.uniform(-max_tilt_deg, max_tilt_deg, 2))
         spin = np.radians(rng.uniform(-20, 20))
-        Rb = cv2.Rodrigues(np.array([tilt[0], tilt[1], 0.0]))[0] @ cv2.Rodrigues(np.array([0.0, 0.0, spin]))[0]
+        Rb = (
+            cv2.Rodrigues(np.array([tilt[0], tilt[1], 0.0]))[0]
+            @ cv2.Rodrigues(np.array([0.0, 0.0, spin]))[0]
+        )
         z = rng.uniform(*distance_m)
         target = np.array([rng.uniform(-0.35, 0.35) * z, rng.uniform(-0.3, 0.3) * z, z])
         tb = target - Rb @ centre
@@ -154,7 +177,9 @@ def board_poses(
             xy = xy.reshape(-1, 2)
             w, h = cam.size_wh
             m = margin_px * w / 640
-            if not (np.all(xy > m) and np.all(xy[:, 0] < w - 1 - m) and np.all(xy[:, 1] < h - 1 - m)):
+            if not (
+                np.all(xy > m) and np.all(xy[:, 0] < w - 1 - m) and np.all(xy[:, 1] < h - 1 - m)
+            ):
                 ok = False
                 break
         if ok:
@@ -209,7 +234,9 @@ def write_paired_board_set(
     for i, (rvec, tvec) in enumerate(poses):
         name = f"board{i:02d}"
         vis = render_board(rig.rgb, board, rvec, tvec)
-        vis = np.clip(30 + 190 * vis + rng.normal(0, 190 * noise, vis.shape), 0, 255).astype(np.uint8)
+        vis = np.clip(30 + 190 * vis + rng.normal(0, 190 * noise, vis.shape), 0, 255).astype(
+            np.uint8
+        )
         cv2.imwrite(str(out / "rgb" / f"{name}.png"), cv2.cvtColor(vis, cv2.COLOR_GRAY2BGR))
         Rb = cv2.Rodrigues(rvec)[0]
         rv_th = cv2.Rodrigues(rig.R @ Rb)[0].ravel()
@@ -223,7 +250,9 @@ def write_paired_board_set(
         # a warm background gradient the high-pass has to cope with
         yy = np.linspace(0, 1, th.shape[0])[:, None]
         counts = 21000 + 900 * th + 300 * yy + rng.normal(0, 900 * noise, th.shape)
-        cv2.imwrite(str(out / "thermal" / f"{name}.png"), np.clip(counts, 0, 65535).astype(np.uint16))
+        cv2.imwrite(
+            str(out / "thermal" / f"{name}.png"), np.clip(counts, 0, 65535).astype(np.uint16)
+        )
     return SyntheticBoardSet(folder=out, rig=rig, board=board, poses=poses)
 
 
@@ -254,16 +283,24 @@ def mapping_errors_px(
     rng = np.random.default_rng(seed)
     z = rng.uniform(*depth_m, n)
     X = np.c_[rng.uniform(-0.3, 0.3, n) * z, rng.uniform(-0.4, 0.4, n) * z, z]
-    th_obs, _ = cv2.projectPoints(X, cv2.Rodrigues(truth.R)[0], truth.t, truth.thermal.K, truth.thermal.dist)
+    th_obs, _ = cv2.projectPoints(
+        X, cv2.Rodrigues(truth.R)[0], truth.t, truth.thermal.K, truth.thermal.dist
+    )
     rgb_obs, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), truth.rgb.K, truth.rgb.dist)
 
     def mapped(r: Rig) -> Array:
         th_und = cv2.undistortPoints(th_obs, r.thermal.K, r.thermal.dist, P=r.thermal.K)
-        return np.asarray(cv2.perspectiveTransform(th_und, r.rgb_from_thermal()).reshape(-1, 2), dtype=np.float64)
+        return np.asarray(
+            cv2.perspectiveTransform(th_und, r.rgb_from_thermal()).reshape(-1, 2), dtype=np.float64
+        )
 
     def true_und_to_est(xy: Array) -> Array:
-        rays = cv2.convertPointsToHomogeneous(cv2.undistortPoints(xy.reshape(-1, 1, 2), truth.rgb.K, None))
-        observed, _ = cv2.projectPoints(rays.reshape(-1, 3), np.zeros(3), np.zeros(3), truth.rgb.K, truth.rgb.dist)
+        rays = cv2.convertPointsToHomogeneous(
+            cv2.undistortPoints(xy.reshape(-1, 1, 2), truth.rgb.K, None)
+        )
+        observed, _ = cv2.projectPoints(
+            rays.reshape(-1, 3), np.zeros(3), np.zeros(3), truth.rgb.K, truth.rgb.dist
+        )
         und = cv2.undistortPoints(observed, est.rgb.K, est.rgb.dist, P=est.rgb.K)
         return np.asarray(und.reshape(-1, 2), dtype=np.float64)
 

@@ -1,4 +1,4 @@
-"""Pre-processing that makes a board detectable: to 8 bit, high-pass, stretch, inversion, upsampling.
+"""Pre-processing that makes a board detectable: 8 bit, high-pass, stretch, inversion, upsampling.
 
 Heated boards seen by a 160x120 microbolometer are blurry, low in contrast, sit on a background
 with strong gradients, and come in either polarity (black squares warmer or colder). The
@@ -33,7 +33,9 @@ class Variant:
         return np.asarray((xy + 0.5) / self.scale - 0.5, dtype=np.float64)
 
 
-def _stretch(img: npt.NDArray[np.floating], lo_pct: float = 0.5, hi_pct: float = 99.5) -> npt.NDArray[np.uint8]:
+def _stretch(
+    img: npt.NDArray[np.floating], lo_pct: float = 0.5, hi_pct: float = 99.5
+) -> npt.NDArray[np.uint8]:
     finite = img[np.isfinite(img)]
     if finite.size == 0:
         return np.zeros(img.shape, np.uint8)

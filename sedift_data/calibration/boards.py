@@ -135,7 +135,9 @@ def _chessboard_classic(
     import cv2
 
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    ok, corners = cv2.findChessboardCorners(gray, board.corners, flags=flags | cv2.CALIB_CB_FAST_CHECK)
+    ok, corners = cv2.findChessboardCorners(
+        gray, board.corners, flags=flags | cv2.CALIB_CB_FAST_CHECK
+    )
     if not ok:
         return None
     xy = corners.reshape(-1, 2).astype(np.float64)
@@ -145,7 +147,9 @@ def _chessboard_classic(
     return np.asarray(refined.reshape(-1, 2), dtype=np.float64)
 
 
-def _chessboard_sb(gray: npt.NDArray[np.uint8], board: BoardSpec, flags: int) -> npt.NDArray[np.float64] | None:
+def _chessboard_sb(
+    gray: npt.NDArray[np.uint8], board: BoardSpec, flags: int
+) -> npt.NDArray[np.float64] | None:
     import cv2
 
     # SB's corners are used as they are: on real heated boards (uav_rgbt_6x5) a cornerSubPix
@@ -161,14 +165,18 @@ def _chessboard_sb(gray: npt.NDArray[np.uint8], board: BoardSpec, flags: int) ->
 def _circles(gray: npt.NDArray[np.uint8], board: BoardSpec) -> npt.NDArray[np.float64] | None:
     import cv2
 
-    flags = cv2.CALIB_CB_ASYMMETRIC_GRID if board.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
+    flags = (
+        cv2.CALIB_CB_ASYMMETRIC_GRID if board.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
+    )
     ok, centres = cv2.findCirclesGrid(gray, board.corners, flags=flags)
     if not ok:
         return None
     return np.asarray(centres.reshape(-1, 2), dtype=np.float64)
 
 
-def _charuco(gray: npt.NDArray[np.uint8], board: BoardSpec) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None:
+def _charuco(
+    gray: npt.NDArray[np.uint8], board: BoardSpec
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None:
     import cv2
 
     aruco = cv2.aruco
@@ -177,7 +185,9 @@ def _charuco(gray: npt.NDArray[np.uint8], board: BoardSpec) -> tuple[npt.NDArray
         raise ValueError(f"unknown ArUco dictionary {name!r} (e.g. DICT_4X4_50, DICT_5X5_100)")
     dictionary = aruco.getPredefinedDictionary(getattr(aruco, name))
     squares = (board.corners[0] + 1, board.corners[1] + 1)
-    cb = aruco.CharucoBoard(squares, board.square_m, float(board.marker_mm or 0) / 1000.0, dictionary)
+    cb = aruco.CharucoBoard(
+        squares, board.square_m, float(board.marker_mm or 0) / 1000.0, dictionary
+    )
     ch_corners, ch_ids, _, _ = aruco.CharucoDetector(cb).detectBoard(gray)
     if ch_ids is None or len(ch_ids) < 6:  # fewer than 6 corners do not constrain a pose well
         return None

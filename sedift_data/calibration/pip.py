@@ -47,7 +47,9 @@ class PipPlacement:
     def rgb_from_thermal(self) -> npt.NDArray[np.float64]:
         """(3, 3) similarity mapping thermal pixel centres to visible pixel centres."""
         s = self.scale
-        return np.array([[s, 0.0, s * 0.5 + self.x0 - 0.5], [0.0, s, s * 0.5 + self.y0 - 0.5], [0.0, 0.0, 1.0]])
+        return np.array(
+            [[s, 0.0, s * 0.5 + self.x0 - 0.5], [0.0, s, s * 0.5 + self.y0 - 0.5], [0.0, 0.0, 1.0]]
+        )
 
 
 def pip_placement(
@@ -87,7 +89,9 @@ def rig_from_pip(
     """A rig (``"source": "factory-pip"``) from the PiP values and the thermal field of view.
 
     Args:
-        real2ir, offset_x, offset_y: the PiP record.
+        real2ir: the PiP record's Real2IR (visible/IR scale ratio).
+        offset_x: the PiP record's OffsetX (visible px).
+        offset_y: the PiP record's OffsetY (visible px).
         visible_size_wh: the visible (embedded) image size.
         thermal_size_wh: the raw thermal image size.
         thermal_fov_deg: the thermal camera's field of view across the raw image's long side.
@@ -167,10 +171,14 @@ def rig_from_pip_files(
         if cap.camera.fov_deg:
             fovs.append(float(cap.camera.fov_deg))
     if not values:
-        raise CalibrationError(f"no usable PiP record in {len(paths)} file(s): {'; '.join(skipped)[:400]}")
+        raise CalibrationError(
+            f"no usable PiP record in {len(paths)} file(s): {'; '.join(skipped)[:400]}"
+        )
     if len(sizes) > 1:
-        raise CalibrationError(f"the files have different image sizes {sorted(sizes)}; use one camera's files")
-    (vis_wh, raw_wh), = sizes
+        raise CalibrationError(
+            f"the files have different image sizes {sorted(sizes)}; use one camera's files"
+        )
+    ((vis_wh, raw_wh),) = sizes
     arr = np.array(values, dtype=np.float64)
     real2ir, ox, oy = arr.mean(axis=0)
     note = ""
@@ -188,7 +196,12 @@ def rig_from_pip_files(
         thermal_size_wh=raw_wh,  # type: ignore[arg-type]
         thermal_fov_deg=thermal_fov_deg,
         baseline_m=baseline_m,
-        notes=(f"{len(values)} file(s)" + (f", spread {arr.std(axis=0).tolist()}" if len(values) > 1 else "") + ". " + note).strip(),
+        notes=(
+            f"{len(values)} file(s)"
+            + (f", spread {arr.std(axis=0).tolist()}" if len(values) > 1 else "")
+            + ". "
+            + note
+        ).strip(),
     )
     extra = dict(rig.extra)
     extra["pip"] = {**extra["pip"], "files": [str(p) for p in paths], "skipped": skipped}

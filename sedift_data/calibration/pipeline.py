@@ -1,4 +1,4 @@
-"""``calibrate_rig``: board folder -> detections -> per-camera and stereo solves -> rig + verdict."""
+"""``calibrate_rig``: board folder -> detections -> per-camera and stereo solves -> rig, verdict."""
 
 from __future__ import annotations
 
@@ -12,7 +12,12 @@ from typing import Any, Literal
 import numpy as np
 
 from sedift_data.calibration.boards import BoardSpec
-from sedift_data.calibration.solve import CameraSolution, StereoSolution, calibrate_camera, calibrate_stereo
+from sedift_data.calibration.solve import (
+    CameraSolution,
+    StereoSolution,
+    calibrate_camera,
+    calibrate_stereo,
+)
 from sedift_data.calibration.views import ViewDetection, detect_views, find_board_views
 from sedift_data.errors import CalibrationError
 from sedift_data.parallax import ParallaxTable, parallax_table
@@ -94,7 +99,9 @@ class CalibrationConfig:
         if not self.min_depth_m > 0 or not self.parallax_tol_px > 0:
             raise ValueError("min_depth_m and parallax_tol_px must be > 0")
         object.__setattr__(self, "depths_m", tuple(float(d) for d in self.depths_m))
-        object.__setattr__(self, "out_size_wh", (int(self.out_size_wh[0]), int(self.out_size_wh[1])))
+        object.__setattr__(
+            self, "out_size_wh", (int(self.out_size_wh[0]), int(self.out_size_wh[1]))
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -163,7 +170,9 @@ class CalibrationResult:
                 out.setdefault(v.name, []).append(f"{m}: {reason}")
         for m, sol in self.cameras.items():
             for name, reason in sol.rejected.items():
-                out.setdefault(name, []).append(reason if reason.startswith(m) else f"{m}: {reason}")
+                out.setdefault(name, []).append(
+                    reason if reason.startswith(m) else f"{m}: {reason}"
+                )
         if self.stereo is not None:
             used = set(self.stereo.used)
             for name in set(self.cameras["rgb"].used) ^ set(self.cameras["thermal"].used):
@@ -223,7 +232,9 @@ def judge(
     level = "good"
     reasons: list[str] = []
 
-    def grade(value: float, good: float, usable: float, what: str, *, higher_is_better: bool = False) -> None:
+    def grade(
+        value: float, good: float, usable: float, what: str, *, higher_is_better: bool = False
+    ) -> None:
         nonlocal level
         ok_good = value >= good if higher_is_better else value <= good
         ok_usable = value >= usable if higher_is_better else value <= usable
@@ -348,10 +359,18 @@ def calibrate_rig(
         )
         rig = Rig(rgb=stereo.rgb, thermal=stereo.thermal, R=stereo.R, t=stereo.t, source="board")
         table = parallax_table(
-            rig, depths_m=config.depths_m, tol_px=config.parallax_tol_px, out_size_wh=config.out_size_wh
+            rig,
+            depths_m=config.depths_m,
+            tol_px=config.parallax_tol_px,
+            out_size_wh=config.out_size_wh,
         )
     verdict = judge(
-        cameras, stereo, coverage, table, min_depth_m=config.min_depth_m, tol_px=config.parallax_tol_px
+        cameras,
+        stereo,
+        coverage,
+        table,
+        min_depth_m=config.min_depth_m,
+        tol_px=config.parallax_tol_px,
     )
     result = CalibrationResult(
         config=config,
@@ -371,7 +390,11 @@ def calibrate_rig(
             R=rig.R,
             t=rig.t,
             source="board",
-            rms={"rgb": cameras["rgb"].rms_px, "thermal": cameras["thermal"].rms_px, "stereo": stereo.rms_px},
+            rms={
+                "rgb": cameras["rgb"].rms_px,
+                "thermal": cameras["thermal"].rms_px,
+                "stereo": stereo.rms_px,
+            },
             std={
                 "rgb": cameras["rgb"].std,
                 "thermal": {**cameras["thermal"].std, **stereo.thermal_std},
@@ -407,7 +430,7 @@ def write_calibration(result: CalibrationResult, path: str | Path) -> Path:
 
     if result.rig is not None:
         return write_rig(result.rig, path)
-    (modality, sol), = result.cameras.items()
+    ((modality, sol),) = result.cameras.items()
     doc = {
         "schema": 1,
         "kind": "camera",

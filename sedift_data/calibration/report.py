@@ -80,7 +80,10 @@ def _coverage_plot(result: CalibrationResult, modality: str, path: Path) -> None
     ax.set_xlim(-0.5, w - 0.5)
     ax.set_ylim(h - 0.5, -0.5)
     ax.set_aspect("equal")
-    ax.set_title(f"{modality}: board coverage {100 * result.coverage[modality]:.0f} % ({len(sol.used)} views)")
+    ax.set_title(
+        f"{modality}: board coverage {100 * result.coverage[modality]:.0f} % "
+        f"({len(sol.used)} views)"
+    )
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -89,7 +92,9 @@ def _coverage_plot(result: CalibrationResult, modality: str, path: Path) -> None
 def _residual_plot(result: CalibrationResult, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(result.cameras), figsize=(4.2 * len(result.cameras), 4.2), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(result.cameras), figsize=(4.2 * len(result.cameras), 4.2), squeeze=False
+    )
     for ax, (m, sol) in zip(axes[0], result.cameras.items(), strict=True):
         res = np.concatenate(list(sol.residuals.values())) if sol.residuals else np.zeros((0, 2))
         ax.scatter(res[:, 0], res[:, 1], s=3, alpha=0.5)
@@ -120,7 +125,10 @@ def format_summary(result: CalibrationResult) -> str:
         rows += [
             (f"{m} views used", f"{len(sol.used)} (rejected {len(sol.rejected)})"),
             (f"{m} RMS", f"{sol.rms_px:.3f} px"),
-            (f"{m} fx, fy", f"{cam.fx:.2f} +- {sol.std['fx']:.2f}, {cam.fy:.2f} +- {sol.std['fy']:.2f} px"),
+            (
+                f"{m} fx, fy",
+                f"{cam.fx:.2f} +- {sol.std['fx']:.2f}, {cam.fy:.2f} +- {sol.std['fy']:.2f} px",
+            ),
             (f"{m} cx, cy", f"{cam.cx:.2f}, {cam.cy:.2f} px ({cam.size_wh[0]}x{cam.size_wh[1]})"),
             (f"{m} coverage", f"{100 * result.coverage[m]:.0f} %"),
         ]
@@ -128,18 +136,33 @@ def format_summary(result: CalibrationResult) -> str:
         st = result.stereo
         if st.method.startswith("refine-thermal"):
             th = st.thermal
-            rows.append(("thermal refined", f"fx, fy {th.fx:.2f}, {th.fy:.2f}; cx, cy {th.cx:.2f}, {th.cy:.2f} px"))
+            rows.append(
+                (
+                    "thermal refined",
+                    f"fx, fy {th.fx:.2f}, {th.fy:.2f}; cx, cy {th.cx:.2f}, {th.cy:.2f} px",
+                )
+            )
         angle = float(np.degrees(np.arccos(np.clip((np.trace(st.R) - 1) / 2, -1, 1))))
         rows += [
             ("stereo pairs", str(len(st.used))),
             ("stereo RMS", f"{st.rms_px:.3f} px ({st.method})"),
-            ("t (m)", " ".join(f"{v:+.4f}" for v in st.t) + "  +- " + " ".join(f"{v:.4f}" for v in st.t_std_m)),
+            (
+                "t (m)",
+                " ".join(f"{v:+.4f}" for v in st.t)
+                + "  +- "
+                + " ".join(f"{v:.4f}" for v in st.t_std_m),
+            ),
             ("baseline", f"{1000 * float(np.linalg.norm(st.t)):.1f} mm"),
             ("rotation", f"{angle:.3f} deg +- {st.rotation_std_deg:.3f}"),
         ]
     if result.parallax is not None:
         p = result.parallax
-        rows.append(("parallax (px)", ", ".join(f"{d:g} m: {b:.2f}" for d, b in zip(p.depths_m, p.bound_px, strict=True))))
+        rows.append(
+            (
+                "parallax (px)",
+                ", ".join(f"{d:g} m: {b:.2f}" for d, b in zip(p.depths_m, p.bound_px, strict=True)),
+            )
+        )
         rows.append((f"parallax < {p.tol_px:g} px beyond", f"{p.depth_below_tol_m:.2f} m"))
     rows.append(("verdict", result.verdict.level))
     rows += [("  reason", r) for r in result.verdict.reasons]
@@ -154,7 +177,9 @@ def write_report(result: CalibrationResult, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "report.json", out / "per_view_errors.png", out / "residuals.png"]
-    _atomic_write_text(paths[0], json.dumps(result.summary(), indent=1, default=_json_default) + "\n")
+    _atomic_write_text(
+        paths[0], json.dumps(result.summary(), indent=1, default=_json_default) + "\n"
+    )
     _per_view_plot(result, paths[1])
     _residual_plot(result, paths[2])
     for m in result.cameras:

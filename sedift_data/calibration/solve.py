@@ -129,7 +129,8 @@ def calibrate_camera(
     names = sorted(detections)
     if len(names) < min_views:
         raise CalibrationError(
-            f"{label}: the board was found in {len(names)} view(s), at least {min_views} are needed; "
+            f"{label}: the board was found in {len(names)} view(s), "
+            f"at least {min_views} are needed; "
             "take more board captures (tilted, at several distances, covering the image)"
         )
     obj_all = board.object_points()
@@ -160,7 +161,9 @@ def calibrate_camera(
         points[n] = detections[n].xy
         rv[n], tv[n] = np.asarray(rvecs[i]).ravel(), np.asarray(tvecs[i]).ravel()
         ids[n] = detections[n].ids
-    std = {k: float(v) for k, v in zip(("fx", "fy", "cx", "cy", *_DIST_NAMES), std_in[:9], strict=True)}
+    std = {
+        k: float(v) for k, v in zip(("fx", "fy", "cx", "cy", *_DIST_NAMES), std_in[:9], strict=True)
+    }
     return CameraSolution(
         camera=camera,
         rms_px=float(rms),
@@ -227,7 +230,9 @@ class StereoSolution:
         }
 
 
-def _relative_poses(rgb: CameraSolution, th: CameraSolution, names: list[str]) -> tuple[list[Array], Array]:
+def _relative_poses(
+    rgb: CameraSolution, th: CameraSolution, names: list[str]
+) -> tuple[list[Array], Array]:
     import cv2
 
     Rs, ts = [], []
@@ -246,7 +251,9 @@ def _angle_deg(R: Array) -> float:
 
 def _common_points(
     rgb: CameraSolution, th: CameraSolution, board: BoardSpec, names: list[str]
-) -> tuple[list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]]]:
+) -> tuple[
+    list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]], list[npt.NDArray[np.float32]]
+]:
     obj_all = board.object_points()
     obj, p_rgb, p_th = [], [], []
     for n in names:
@@ -272,7 +279,8 @@ def calibrate_stereo(
     """Solve the thermal_from_rgb pose from the views both cameras used.
 
     Args:
-        rgb, thermal: the per-camera solutions (their used views and detections).
+        rgb: the RGB camera's solution (its used views and detections).
+        thermal: the thermal camera's solution.
         board: the board.
         joint: after the fixed-intrinsics solve, refine intrinsics and pose together.
         fix_k3: keep k3 fixed in the joint refinement.
@@ -291,7 +299,9 @@ def calibrate_stereo(
     import cv2
 
     if joint and (baseline_m is not None or tz_zero or refine_thermal):
-        raise ValueError("joint refinement cannot be combined with a fixed baseline, t_z = 0 or refine_thermal")
+        raise ValueError(
+            "joint refinement cannot be combined with a fixed baseline, t_z = 0 or refine_thermal"
+        )
     names = sorted(set(rgb.used) & set(thermal.used))
     if len(names) < min_views:
         raise CalibrationError(
@@ -303,7 +313,16 @@ def calibrate_stereo(
     size = rgb.camera.size_wh  # only used by OpenCV for initialisation of intrinsics
     try:
         out = cv2.stereoCalibrateExtended(
-            obj, p_rgb, p_th, K1.copy(), d1.copy(), K2.copy(), d2.copy(), size, None, None,
+            obj,
+            p_rgb,
+            p_th,
+            K1.copy(),
+            d1.copy(),
+            K2.copy(),
+            d2.copy(),
+            size,
+            None,
+            None,
             flags=cv2.CALIB_FIX_INTRINSIC,
         )
     except cv2.error as err:
@@ -316,22 +335,45 @@ def calibrate_stereo(
         flags = cv2.CALIB_USE_INTRINSIC_GUESS | (cv2.CALIB_FIX_K3 if fix_k3 else 0)
         try:
             out = cv2.stereoCalibrateExtended(
-                obj, p_rgb, p_th, K1.copy(), d1.copy(), K2.copy(), d2.copy(), size, R.copy(), t.reshape(3, 1).copy(),
+                obj,
+                p_rgb,
+                p_th,
+                K1.copy(),
+                d1.copy(),
+                K2.copy(),
+                d2.copy(),
+                size,
+                R.copy(),
+                t.reshape(3, 1).copy(),
                 flags=flags,
             )
         except cv2.error as err:
-            raise CalibrationError(f"OpenCV stereoCalibrate (joint) failed: {err.msg.strip()}") from err
+            raise CalibrationError(
+                f"OpenCV stereoCalibrate (joint) failed: {err.msg.strip()}"
+            ) from err
         rms, R, t, per_view = float(out[0]), out[5], out[6].ravel(), out[-1]
         cam_rgb = Camera(K=out[1], dist=out[2].ravel()[:5], size_wh=rgb.camera.size_wh)
         cam_th = Camera(K=out[3], dist=out[4].ravel()[:5], size_wh=thermal.camera.size_wh)
         method = "joint"
-    per_pair = {n: float(np.sqrt(np.mean(np.square(e)))) for n, e in zip(names, per_view, strict=True)}
+    per_pair = {
+        n: float(np.sqrt(np.mean(np.square(e)))) for n, e in zip(names, per_view, strict=True)
+    }
     if baseline_m is not None or tz_zero or refine_thermal:
         from sedift_data.calibration._constrained import solve_constrained
 
         R, t, rms, per_pair, K_th, d_th, fit_std = solve_constrained(
-            obj, p_rgb, p_th, rgb, thermal, names, R, t, baseline_m=baseline_m, tz_zero=tz_zero,
-            refine_thermal=refine_thermal, fix_k3=fix_k3 or float(thermal.camera.dist[4]) == 0.0,
+            obj,
+            p_rgb,
+            p_th,
+            rgb,
+            thermal,
+            names,
+            R,
+            t,
+            baseline_m=baseline_m,
+            tz_zero=tz_zero,
+            refine_thermal=refine_thermal,
+            fix_k3=fix_k3 or float(thermal.camera.dist[4]) == 0.0,
         )
         method = "refine-thermal" if refine_thermal else "constrained"
         if refine_thermal:
@@ -353,7 +395,10 @@ def calibrate_stereo(
         for c, f in (("cx", sol.camera.fx), ("cy", sol.camera.fy))
     ]
     rot_std = math.degrees(
-        math.sqrt((math.radians(float(np.sqrt(np.mean(np.square(angles))))) / math.sqrt(n)) ** 2 + sum(pp_terms))
+        math.sqrt(
+            (math.radians(float(np.sqrt(np.mean(np.square(angles))))) / math.sqrt(n)) ** 2
+            + sum(pp_terms)
+        )
     )
     t_std = spread / math.sqrt(n)
     th_std: dict[str, float] = {}
@@ -362,7 +407,9 @@ def calibrate_stereo(
         rot_std = float(fit_std["rotation_deg"])  # type: ignore[arg-type]
         t_std = np.asarray(fit_std["t_m"], dtype=np.float64)
         if "thermal" in fit_std:
-            th_std = dict(zip(("fx", "fy", "cx", "cy"), map(float, fit_std["thermal"]), strict=True))  # type: ignore[arg-type]
+            th_std = dict(
+                zip(("fx", "fy", "cx", "cy"), map(float, fit_std["thermal"]), strict=True)
+            )  # type: ignore[arg-type]
     return StereoSolution(
         R=np.asarray(R, dtype=np.float64),
         t=np.asarray(t, dtype=np.float64),

@@ -126,7 +126,10 @@ def find_board_views(board_dir: str | Path) -> tuple[list[BoardViewSource], tupl
             "no board captures: expected FLIR files (*.jpg) or rgb/ and thermal/ sub-folders",
             path=root,
         )
-    return [BoardViewSource(name=n, kind="flir", flir_path=p) for n, p in flir.items()], ("rgb", "thermal")
+    return [BoardViewSource(name=n, kind="flir", flir_path=p) for n, p in flir.items()], (
+        "rgb",
+        "thermal",
+    )
 
 
 def _read_image(path: Path, *, thermal: bool) -> npt.NDArray[np.generic]:
@@ -143,7 +146,9 @@ def _read_image(path: Path, *, thermal: bool) -> npt.NDArray[np.generic]:
     return np.asarray(img)
 
 
-def _load(source: BoardViewSource, modalities: Iterable[Modality]) -> tuple[dict[str, npt.NDArray[np.generic]], dict[str, str]]:
+def _load(
+    source: BoardViewSource, modalities: Iterable[Modality]
+) -> tuple[dict[str, npt.NDArray[np.generic]], dict[str, str]]:
     images: dict[str, npt.NDArray[np.generic]] = {}
     reasons: dict[str, str] = {}
     if source.kind == "flir":
@@ -173,7 +178,9 @@ def _load(source: BoardViewSource, modalities: Iterable[Modality]) -> tuple[dict
     return images, reasons
 
 
-def _methods(detector: DetectorChoice, modality: Modality) -> tuple[tuple[Method, ...], tuple[Method, ...]]:
+def _methods(
+    detector: DetectorChoice, modality: Modality
+) -> tuple[tuple[Method, ...], tuple[Method, ...]]:
     """(per-variant methods, last-resort methods on the first variants)."""
     if detector == "classic":
         return ("classic",), ()
@@ -205,12 +212,20 @@ def detect_in_image(
         tried.append(variant)
         found = detect_board(variant.image, board, methods=per_variant, subpix_win=subpix_win)
         if found is not None:
-            return Detection(xy=variant.to_input_xy(found.xy), ids=found.ids, method=f"{variant.name}/{found.method}")
+            return Detection(
+                xy=variant.to_input_xy(found.xy),
+                ids=found.ids,
+                method=f"{variant.name}/{found.method}",
+            )
     if board.kind == "chessboard" and last_resort:
         for variant in tried[:1] + [v for v in tried if v.name == "highpass"]:
             found = detect_board(variant.image, board, methods=last_resort)
             if found is not None:
-                return Detection(xy=variant.to_input_xy(found.xy), ids=found.ids, method=f"{variant.name}/{found.method}")
+                return Detection(
+                    xy=variant.to_input_xy(found.xy),
+                    ids=found.ids,
+                    method=f"{variant.name}/{found.method}",
+                )
     return None
 
 
@@ -221,12 +236,18 @@ def make_pair_order_consistent(rgb: Detection, thermal: Detection, board: BoardS
     view and not in the other (reversed point order). With nearly parallel cameras the
     first-to-last corner direction must agree in both images; if it does not, reverse.
     """
-    if board.kind != "chessboard" or len(rgb.xy) != board.n_points or len(thermal.xy) != board.n_points:
+    if (
+        board.kind != "chessboard"
+        or len(rgb.xy) != board.n_points
+        or len(thermal.xy) != board.n_points
+    ):
         return thermal  # grids with ids (ChArUco) and circle grids have a fixed order
     v_rgb = rgb.xy[-1] - rgb.xy[0]
     v_th = thermal.xy[-1] - thermal.xy[0]
     if float(v_rgb @ v_th) < 0:
-        return Detection(xy=thermal.xy[::-1].copy(), ids=thermal.ids, method=thermal.method + "+reversed")
+        return Detection(
+            xy=thermal.xy[::-1].copy(), ids=thermal.ids, method=thermal.method + "+reversed"
+        )
     return thermal
 
 
@@ -266,7 +287,10 @@ def detect_views(
             view.sizes_wh[m] = size
             ref = first_size.setdefault(m, size)
             if size != ref:
-                view.reasons[m] = f"image size {size[0]}x{size[1]} differs from the first view's {ref[0]}x{ref[1]}"
+                view.reasons[m] = (
+                    f"image size {size[0]}x{size[1]} differs from the first view's "
+                    f"{ref[0]}x{ref[1]}"
+                )
                 continue
             det = detect_in_image(img, board, modality=m, detector=detector, subpix_win=subpix_win)
             if det is None:
@@ -277,7 +301,9 @@ def detect_views(
             view.detections["thermal"] = make_pair_order_consistent(
                 view.detections["rgb"], view.detections["thermal"], board
             )
-        logger.debug("%s: %s %s", src.name, {k: v.method for k, v in view.detections.items()}, view.reasons)
+        logger.debug(
+            "%s: %s %s", src.name, {k: v.method for k, v in view.detections.items()}, view.reasons
+        )
         out.append(view)
         if progress is not None:
             progress(i + 1, len(sources), src.name)

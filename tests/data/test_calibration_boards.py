@@ -33,9 +33,13 @@ def test_board_spec_validation_and_round_trip() -> None:
     assert b.marker_mm == 22.5
     assert BoardSpec.from_dict(b.to_dict()) == b
     obj = BoardSpec(corners=(3, 2), square_mm=10).object_points()
-    np.testing.assert_allclose(obj, [[0, 0, 0], [0.01, 0, 0], [0.02, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0], [0.02, 0.01, 0]])
+    np.testing.assert_allclose(
+        obj, [[0, 0, 0], [0.01, 0, 0], [0.02, 0, 0], [0, 0.01, 0], [0.01, 0.01, 0], [0.02, 0.01, 0]]
+    )
     acirc = BoardSpec(kind="acircles", corners=(2, 3), square_mm=10).object_points()
-    np.testing.assert_allclose(acirc[:, :2], [[0, 0], [0.02, 0], [0.01, 0.01], [0.03, 0.01], [0, 0.02], [0.02, 0.02]])
+    np.testing.assert_allclose(
+        acirc[:, :2], [[0, 0], [0.02, 0], [0.01, 0.01], [0.03, 0.01], [0, 0.02], [0.02, 0.02]]
+    )
 
 
 @pytest.mark.parametrize("method", ["classic", "sb", "sb-exhaustive"])
@@ -60,7 +64,9 @@ def test_circle_grids(kind: str) -> None:
     img = np.full((600, 700), 255, np.uint8)
     px = 80 + obj[:, :2] * 2500  # 2500 px per metre
     for x, y in px:
-        cv2.circle(img, (int(round(x * 16)), int(round(y * 16))), 16 * 14, 0, -1, cv2.LINE_AA, shift=4)
+        cv2.circle(
+            img, (int(round(x * 16)), int(round(y * 16))), 16 * 14, 0, -1, cv2.LINE_AA, shift=4
+        )
     det = detect_board(img, board)
     assert det is not None and det.method == "circles"
     assert np.abs(det.xy - px).max() < 0.5
@@ -75,14 +81,18 @@ def test_charuco_with_the_opencv5_api() -> None:
     img = cv2.warpPerspective(flat, H, (640, 480), borderValue=255)
     det = detect_board(img, board)
     assert det is not None and det.method == "charuco" and len(det.ids) >= 12
-    expected = cv2.perspectiveTransform((board.object_points()[det.ids, :2] * 2500 - 0.5).reshape(-1, 1, 2), H)
+    expected = cv2.perspectiveTransform(
+        (board.object_points()[det.ids, :2] * 2500 - 0.5).reshape(-1, 1, 2), H
+    )
     assert np.abs(det.xy - expected.reshape(-1, 2)).max() < 0.5
     with pytest.raises(ValueError, match="dictionary"):
         detect_board(img, BoardSpec(kind="charuco", corners=(5, 4), dictionary="DICT_NOPE"))
 
 
 def test_preprocessing_variants_and_point_mapping() -> None:
-    assert to_gray_u8(np.full((4, 5), 7, np.uint8)).tolist() == np.full((4, 5), 7).tolist()  # 8-bit untouched
+    assert (
+        to_gray_u8(np.full((4, 5), 7, np.uint8)).tolist() == np.full((4, 5), 7).tolist()
+    )  # 8-bit untouched
     temp = np.linspace(10, 30, 20, dtype=np.float32).reshape(4, 5)
     temp[0, 0] = np.nan
     g = to_gray_u8(temp)
@@ -90,7 +100,10 @@ def test_preprocessing_variants_and_point_mapping() -> None:
     names = [v.name for v in variants(np.zeros((60, 80), np.uint16), thermal=True)]
     assert names[:4] == ["plain", "inverted", "highpass", "highpass-inverted"]
     assert "upsampled-x8" in names  # short side 60 -> >= 400
-    assert [v.name for v in variants(np.zeros((600, 800), np.uint8), thermal=False)] == ["plain", "stretch"]
+    assert [v.name for v in variants(np.zeros((600, 800), np.uint8), thermal=False)] == [
+        "plain",
+        "stretch",
+    ]
     v = Variant("x", np.zeros((2, 2), np.uint8), 4.0)
     # pixel-centre convention: x' = 4 (x + 0.5) - 0.5  <=>  x = (x' + 0.5) / 4 - 0.5
     np.testing.assert_allclose(v.to_input_xy(np.array([[1.5, 5.5]])), [[0.0, 1.0]])
@@ -98,7 +111,11 @@ def test_preprocessing_variants_and_point_mapping() -> None:
 
 def test_small_inverted_thermal_board_is_found_via_preprocessing() -> None:
     # a 160x120 native thermal view, inverted polarity, low contrast on a strong gradient
-    cam = Camera(K=[[150.0, 0, 79.5], [0, 150.0, 59.5], [0, 0, 1]], dist=[-0.2, 0.05, 0, 0, 0], size_wh=(160, 120))
+    cam = Camera(
+        K=[[150.0, 0, 79.5], [0, 150.0, 59.5], [0, 0, 1]],
+        dist=[-0.2, 0.05, 0, 0, 0],
+        size_wh=(160, 120),
+    )
     board = BoardSpec(corners=(7, 5), square_mm=40)
     rvec, tvec = np.radians([8.0, -12.0, 3.0]), np.array([-0.16, -0.11, 0.75])
     refl = cv2.GaussianBlur(render_board(cam, board, rvec, tvec, supersample=4), (0, 0), 0.7)

@@ -15,7 +15,13 @@ from sedift_data.errors import CalibrationError, InputNotFoundError
 
 def test_placement_hand_computed() -> None:
     # s = 480 / (1.5 * 240) = 4/3; frame 320 x 426.67 centred at (240 + 10, 320 - 20)
-    p = pip_placement(real2ir=1.5, offset_x=10, offset_y=-20, visible_size_wh=(480, 640), thermal_size_wh=(240, 320))
+    p = pip_placement(
+        real2ir=1.5,
+        offset_x=10,
+        offset_y=-20,
+        visible_size_wh=(480, 640),
+        thermal_size_wh=(240, 320),
+    )
     assert p.scale == pytest.approx(4 / 3)
     assert (p.x0, p.x1) == pytest.approx((90.0, 410.0))
     assert (p.y0, p.y1) == pytest.approx((300 - 640 / 3, 300 + 640 / 3))
@@ -23,11 +29,15 @@ def test_placement_hand_computed() -> None:
     H = p.rgb_from_thermal()
     assert H @ [0, 0, 1] == pytest.approx([90 + 2 / 3 - 0.5, p.y0 + 2 / 3 - 0.5, 1])
     with pytest.raises(ValueError):
-        pip_placement(real2ir=0, offset_x=0, offset_y=0, visible_size_wh=(1, 1), thermal_size_wh=(1, 1))
+        pip_placement(
+            real2ir=0, offset_x=0, offset_y=0, visible_size_wh=(1, 1), thermal_size_wh=(1, 1)
+        )
 
 
 @pytest.mark.parametrize("name", ["flir_one_example.jpg", "flir_ax8.jpg"])
-def test_rig_from_pip_matches_the_reference_overlay(shared_samples: pathlib.Path, name: str) -> None:
+def test_rig_from_pip_matches_the_reference_overlay(
+    shared_samples: pathlib.Path, name: str
+) -> None:
     ref = json.loads((shared_samples / "flir" / "reference.json").read_text())["files"][name]
     box = ref["pip_overlay_in_embedded"]
     rig = rig_from_pip_files([shared_samples / "flir" / name])
@@ -44,8 +54,14 @@ def test_rig_from_pip_matches_the_reference_overlay(shared_samples: pathlib.Path
 
 
 def test_rig_from_pip_uses_the_field_of_view() -> None:
-    rig = rig_from_pip(real2ir=1.0, offset_x=0, offset_y=0, visible_size_wh=(480, 640),
-                       thermal_size_wh=(480, 640), thermal_fov_deg=55.0)
+    rig = rig_from_pip(
+        real2ir=1.0,
+        offset_x=0,
+        offset_y=0,
+        visible_size_wh=(480, 640),
+        thermal_size_wh=(480, 640),
+        thermal_fov_deg=55.0,
+    )
     assert rig.thermal.fov_deg[1] == pytest.approx(55.0)
     assert rig.rgb.fx == pytest.approx(rig.thermal.fx)
     assert rig.baseline_m == pytest.approx(0.01)
@@ -64,4 +80,9 @@ def test_from_pip_bad_input(shared_samples: pathlib.Path, tmp_path: pathlib.Path
     with pytest.raises(CalibrationError, match="no PiP record"):
         rig_from_pip_files([shared_samples / "flir" / "flir_e40.jpg"])
     with pytest.raises(CalibrationError, match="different image sizes"):
-        rig_from_pip_files([shared_samples / "flir" / "flir_one_example.jpg", shared_samples / "flir" / "flir_ax8.jpg"])
+        rig_from_pip_files(
+            [
+                shared_samples / "flir" / "flir_one_example.jpg",
+                shared_samples / "flir" / "flir_ax8.jpg",
+            ]
+        )

@@ -13,7 +13,12 @@ import pytest
 
 from sedift_data.calibration._synthetic import mapping_errors_px, write_paired_board_set
 from sedift_data.calibration.boards import BoardSpec, Detection
-from sedift_data.calibration.pipeline import CalibrationConfig, calibrate_rig, run_calibration, write_calibration
+from sedift_data.calibration.pipeline import (
+    CalibrationConfig,
+    calibrate_rig,
+    run_calibration,
+    write_calibration,
+)
 from sedift_data.calibration.report import format_summary, write_report
 from sedift_data.calibration.views import make_pair_order_consistent
 from sedift_data.errors import CalibrationError, InputNotFoundError, RigFileError
@@ -23,11 +28,24 @@ BOARD = BoardSpec(corners=(9, 6), square_mm=40)
 
 
 def _truth() -> Rig:
-    rgb = Camera(K=[[520.0, 0, 322.3], [0, 521.0, 238.1], [0, 0, 1]], dist=[-0.12, 0.05, 0.0005, -0.0003, 0],
-                 size_wh=(640, 480))
-    th_native = Camera(K=[[150.0, 0, 80.7], [0, 150.5, 58.9], [0, 0, 1]], dist=[-0.2, 0.1, 0, 0, 0], size_wh=(160, 120))
+    rgb = Camera(
+        K=[[520.0, 0, 322.3], [0, 521.0, 238.1], [0, 0, 1]],
+        dist=[-0.12, 0.05, 0.0005, -0.0003, 0],
+        size_wh=(640, 480),
+    )
+    th_native = Camera(
+        K=[[150.0, 0, 80.7], [0, 150.5, 58.9], [0, 0, 1]],
+        dist=[-0.2, 0.1, 0, 0, 0],
+        size_wh=(160, 120),
+    )
     R, _ = cv2.Rodrigues(np.radians([0.4, -0.6, 0.2]))
-    return Rig(rgb=rgb, thermal=th_native.scaled((640, 480)), R=R, t=[-0.011, 0.001, 0.0005], source="truth")
+    return Rig(
+        rgb=rgb,
+        thermal=th_native.scaled((640, 480)),
+        R=R,
+        t=[-0.011, 0.001, 0.0005],
+        source="truth",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +77,9 @@ def test_known_rig_is_recovered_from_rendered_views(board_set, classic_result) -
         assert got.fx == pytest.approx(cam.fx, rel=0.01), m
         assert got.fy == pytest.approx(cam.fy, rel=0.01), m
         assert abs(got.cx - cam.cx) < 2.0 and abs(got.cy - cam.cy) < 2.0, m
-        assert len(res.cameras[m].used) >= (10 if m == "rgb" else 8), m  # classic misses a few blurry thermal boards
+        assert len(res.cameras[m].used) >= (
+            10 if m == "rgb" else 8
+        ), m  # classic misses a few blurry thermal boards
     assert _angle_deg(res.rig.R, truth.R) < 0.2
     np.testing.assert_allclose(res.rig.t, truth.t, atol=0.004)
     error, excess = mapping_errors_px(res.rig, truth)  # points at 10-200 m
@@ -79,8 +99,15 @@ def test_rig_file_and_report(classic_result, tmp_path: pathlib.Path) -> None:
     assert rig.parallax["depths_m"] == [1.0, 2.5, 5.0, 10.0, 50.0] and rig.parallax["tol_px"] == 5.0
     assert rig.extra["verdict"]["level"] in ("good", "usable", "poor")
     files = {p.name for p in (tmp_path / "report").iterdir()}
-    assert {"report.json", "per_view_errors.png", "residuals.png", "coverage_rgb.png",
-            "coverage_thermal.png", "parallax.txt", "summary.txt"} <= files
+    assert {
+        "report.json",
+        "per_view_errors.png",
+        "residuals.png",
+        "coverage_rgb.png",
+        "coverage_thermal.png",
+        "parallax.txt",
+        "summary.txt",
+    } <= files
     for name in files:
         if name.endswith(".png"):
             assert (tmp_path / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -161,7 +188,9 @@ def test_mismatched_pair_names(board_set, tmp_path: pathlib.Path) -> None:
         calibrate_rig(tmp_path, CalibrationConfig(board=BOARD, detector="classic"))
 
 
-def test_unreadable_odd_sized_and_unpaired_views_are_recorded(board_set, tmp_path: pathlib.Path) -> None:
+def test_unreadable_odd_sized_and_unpaired_views_are_recorded(
+    board_set, tmp_path: pathlib.Path
+) -> None:
     folder = tmp_path / "mixed"
     rgb, th = _pair_dirs(folder)
     for i in range(5):
@@ -171,7 +200,10 @@ def test_unreadable_odd_sized_and_unpaired_views_are_recorded(board_set, tmp_pat
     (folder / "thermal" / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n truncated")
     small = cv2.resize(cv2.imread(str(folder / "rgb" / "board00.png")), (320, 240))
     cv2.imwrite(str(folder / "rgb" / "small.png"), small)
-    cv2.imwrite(str(folder / "thermal" / "small.png"), cv2.imread(str(folder / "thermal" / "board00.png"), -1))
+    cv2.imwrite(
+        str(folder / "thermal" / "small.png"),
+        cv2.imread(str(folder / "thermal" / "board00.png"), -1),
+    )
     shutil.copy(folder / "rgb" / "board01.png", folder / "rgb" / "lonely.png")
     res = calibrate_rig(folder, CalibrationConfig(board=BOARD, detector="classic"))
     rejected = res.rejected_views()
@@ -188,14 +220,29 @@ def test_flir_board_captures(board_set, tmp_path: pathlib.Path) -> None:
     from sedift_data.radiometry import RadiometricParams, temp_c_to_raw
 
     params = RadiometricParams(
-        planck_r1=17096.453, planck_r2=0.046642166, planck_b=1428.0, planck_f=1.0, planck_o=-342,
-        emissivity=0.95, object_distance_m=1.0, reflected_temp_c=20.0, atmospheric_temp_c=20.0,
-        ir_window_temp_c=20.0, ir_window_transmission=1.0, relative_humidity=0.5,
-        atm_alpha1=0.006569, atm_alpha2=0.01262, atm_beta1=-0.002276, atm_beta2=-0.00667, atm_x=1.9,
+        planck_r1=17096.453,
+        planck_r2=0.046642166,
+        planck_b=1428.0,
+        planck_f=1.0,
+        planck_o=-342,
+        emissivity=0.95,
+        object_distance_m=1.0,
+        reflected_temp_c=20.0,
+        atmospheric_temp_c=20.0,
+        ir_window_temp_c=20.0,
+        ir_window_transmission=1.0,
+        relative_humidity=0.5,
+        atm_alpha1=0.006569,
+        atm_alpha2=0.01262,
+        atm_beta1=-0.002276,
+        atm_beta2=-0.00667,
+        atm_x=1.9,
     )
     names = sorted(p.stem for p in (board_set.folder / "rgb").glob("*.png"))[:5]
     for name in names:
-        vis = cv2.cvtColor(cv2.imread(str(board_set.folder / "rgb" / f"{name}.png")), cv2.COLOR_BGR2RGB)
+        vis = cv2.cvtColor(
+            cv2.imread(str(board_set.folder / "rgb" / f"{name}.png")), cv2.COLOR_BGR2RGB
+        )
         counts = cv2.imread(str(board_set.folder / "thermal" / f"{name}.png"), cv2.IMREAD_UNCHANGED)
         temp_c = 20.0 + (counts.astype(np.float32) - 21000.0) / 100.0  # about 20-33 degC
         raw = np.round(temp_c_to_raw(temp_c, params)).astype(np.uint16)
@@ -204,5 +251,7 @@ def test_flir_board_captures(board_set, tmp_path: pathlib.Path) -> None:
     res = calibrate_rig(tmp_path, CalibrationConfig(board=BOARD, detector="classic"))
     assert res.rig is not None and len(res.stereo.used) >= 4
     assert "unreadable capture" in res.rejected_views()["notes"]
-    assert res.cameras["thermal"].camera.fx == pytest.approx(board_set.rig.thermal.fx, rel=0.02)  # 5 views only
+    assert res.cameras["thermal"].camera.fx == pytest.approx(
+        board_set.rig.thermal.fx, rel=0.02
+    )  # 5 views only
     assert _angle_deg(res.rig.R, board_set.rig.R) < 0.5

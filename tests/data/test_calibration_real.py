@@ -40,7 +40,9 @@ def reference(shared_samples: pathlib.Path) -> dict:
     return json.loads((shared_samples / "calib" / "reference.json").read_text())["summary"]
 
 
-def _link_pairs(src: pathlib.Path, dst: pathlib.Path, pattern: str, modality: str, strip: str) -> None:
+def _link_pairs(
+    src: pathlib.Path, dst: pathlib.Path, pattern: str, modality: str, strip: str
+) -> None:
     (dst / modality).mkdir(parents=True, exist_ok=True)
     for f in sorted(src.glob(pattern)):
         os.symlink(f, dst / modality / f.name.replace(strip, ""))
@@ -68,7 +70,9 @@ def _check_camera(sol, ref: dict) -> None:
 
 
 @pytest.mark.parametrize(("modality", "camera"), [("rgb", "left"), ("thermal", "right")])
-def test_opencv_stereo_per_camera_matches_reference(stereo_9x6, reference, modality, camera) -> None:
+def test_opencv_stereo_per_camera_matches_reference(
+    stereo_9x6, reference, modality, camera
+) -> None:
     _, board, views, dets = stereo_9x6
     refs = reference["opencv_stereo_9x6"]["cameras"][camera]
     ref = refs[_version_key(list(refs))]
@@ -78,7 +82,10 @@ def test_opencv_stereo_per_camera_matches_reference(stereo_9x6, reference, modal
     _check_camera(plain, ref)
     np.testing.assert_allclose(plain.camera.dist, ref["dist"], atol=2e-4)
     assert plain.std["fx"] == pytest.approx(ref["std_fx"], rel=0.05)
-    _check_camera(calibrate_camera(dets[modality], board, size, reject_outliers=False, fix_k3=True), ref["fix_k3"])
+    _check_camera(
+        calibrate_camera(dets[modality], board, size, reject_outliers=False, fix_k3=True),
+        ref["fix_k3"],
+    )
     # default outlier rejection drops exactly the reference's outlier view
     inliers = calibrate_camera(dets[modality], board, size)
     assert sorted(inliers.rejected) == ref["inliers"]["dropped"] == ["02"]
@@ -93,7 +100,9 @@ def test_opencv_stereo_extrinsics_match_reference(stereo_9x6, reference) -> None
     _, board, views, dets = stereo_9x6
     size = views[0].sizes_wh["rgb"]
     st_ref = reference["opencv_stereo_9x6"]["stereo"]
-    cams = {m: calibrate_camera(dets[m], board, size, reject_outliers=False) for m in ("rgb", "thermal")}
+    cams = {
+        m: calibrate_camera(dets[m], board, size, reject_outliers=False) for m in ("rgb", "thermal")
+    }
     for key, kwargs in (("fix_intrinsic", {}), ("joint_refine", {"joint": True})):
         ref = st_ref[key][_version_key(list(st_ref[key]))]
         st = calibrate_stereo(cams["rgb"], cams["thermal"], board, **kwargs)
@@ -122,8 +131,13 @@ def test_opencv_stereo_end_to_end_with_default_detector(stereo_9x6) -> None:
 @pytest.fixture(scope="module")
 def uav_thermal(shared_samples: pathlib.Path, tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("uav_thermal")
-    _link_pairs(shared_samples / "calib" / "uav_rgbt_6x5" / "thermal", folder, "*.jpg", "thermal", "")
-    return calibrate_rig(folder, CalibrationConfig(board=BoardSpec(corners=(6, 5), square_mm=100), reject_outliers=False))
+    _link_pairs(
+        shared_samples / "calib" / "uav_rgbt_6x5" / "thermal", folder, "*.jpg", "thermal", ""
+    )
+    return calibrate_rig(
+        folder,
+        CalibrationConfig(board=BoardSpec(corners=(6, 5), square_mm=100), reject_outliers=False),
+    )
 
 
 def test_uav_thermal_detected_and_intrinsics_match_reference(uav_thermal, reference) -> None:
@@ -134,5 +148,10 @@ def test_uav_thermal_detected_and_intrinsics_match_reference(uav_thermal, refere
     refs = reference["uav_rgbt_6x5"]["cameras"]["thermal"]
     ref = refs[_version_key(list(refs))]
     cam = res.cameras["thermal"].camera
-    for got, want in ((cam.fx, ref["fx"]), (cam.fy, ref["fy"]), (cam.cx, ref["cx"]), (cam.cy, ref["cy"])):
+    for got, want in (
+        (cam.fx, ref["fx"]),
+        (cam.fy, ref["fy"]),
+        (cam.cx, ref["cx"]),
+        (cam.cy, ref["cy"]),
+    ):
         assert got == pytest.approx(want, rel=0.01)

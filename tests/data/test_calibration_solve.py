@@ -17,9 +17,16 @@ BOARD = BoardSpec(corners=(9, 6), square_mm=40)
 
 
 def _truth(t=(-0.011, 0.0012, 0.0006)) -> Rig:
-    rgb = Camera(K=[[1010.0, 0, 538.2], [0, 1012.0, 721.7], [0, 0, 1]], dist=[-0.11, 0.06, 0.0004, -0.0003, 0.0],
-                 size_wh=(1080, 1440))
-    th_native = Camera(K=[[152.0, 0, 61.3], [0, 152.6, 80.9], [0, 0, 1]], dist=[-0.21, 0.09, 0, 0, 0], size_wh=(120, 160))
+    rgb = Camera(
+        K=[[1010.0, 0, 538.2], [0, 1012.0, 721.7], [0, 0, 1]],
+        dist=[-0.11, 0.06, 0.0004, -0.0003, 0.0],
+        size_wh=(1080, 1440),
+    )
+    th_native = Camera(
+        K=[[152.0, 0, 61.3], [0, 152.6, 80.9], [0, 0, 1]],
+        dist=[-0.21, 0.09, 0, 0, 0],
+        size_wh=(120, 160),
+    )
     R, _ = cv2.Rodrigues(np.radians([0.35, -0.55, 0.25]))
     return Rig(rgb=rgb, thermal=th_native.scaled((480, 640)), R=R, t=t, source="truth")
 
@@ -32,10 +39,16 @@ def _detections(rig: Rig, n: int, *, noise_px=(0.05, 0.2), seed: int = 0):
     for i, (rvec, tvec) in enumerate(board_poses(rig, BOARD, n, seed=seed, distance_m=(0.5, 1.0))):
         a, _ = cv2.projectPoints(obj, rvec, tvec, rig.rgb.K, rig.rgb.dist)
         Rb, _ = cv2.Rodrigues(rvec)
-        b, _ = cv2.projectPoints(obj, cv2.Rodrigues(rig.R @ Rb)[0], rig.R @ tvec + rig.t, rig.thermal.K, rig.thermal.dist)
+        b, _ = cv2.projectPoints(
+            obj, cv2.Rodrigues(rig.R @ Rb)[0], rig.R @ tvec + rig.t, rig.thermal.K, rig.thermal.dist
+        )
         name = f"v{i:02d}"
-        rgb[name] = Detection(xy=a.reshape(-1, 2) + rng.normal(0, noise_px[0], (len(obj), 2)), ids=ids, method="x")
-        th[name] = Detection(xy=b.reshape(-1, 2) + rng.normal(0, noise_px[1], (len(obj), 2)), ids=ids, method="x")
+        rgb[name] = Detection(
+            xy=a.reshape(-1, 2) + rng.normal(0, noise_px[0], (len(obj), 2)), ids=ids, method="x"
+        )
+        th[name] = Detection(
+            xy=b.reshape(-1, 2) + rng.normal(0, noise_px[1], (len(obj), 2)), ids=ids, method="x"
+        )
     return rgb, th
 
 
@@ -80,7 +93,9 @@ def test_outlier_view_is_rejected_with_a_reason() -> None:
     rig = _truth()
     d_rgb, _ = _detections(rig, 10, seed=3)
     bad = d_rgb["v04"]
-    d_rgb["v04"] = Detection(xy=bad.xy + np.random.default_rng(1).normal(0, 3.0, bad.xy.shape), ids=bad.ids, method="x")
+    d_rgb["v04"] = Detection(
+        xy=bad.xy + np.random.default_rng(1).normal(0, 3.0, bad.xy.shape), ids=bad.ids, method="x"
+    )
     sol = calibrate_camera(d_rgb, BOARD, rig.rgb.size_wh, label="rgb")
     assert list(sol.rejected) == ["v04"]
     assert "reprojection error" in sol.rejected["v04"] and "median" in sol.rejected["v04"]

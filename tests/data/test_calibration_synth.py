@@ -16,8 +16,8 @@ import pathlib
 import numpy as np
 import pytest
 from click.testing import CliRunner
-
 from sedift_cli.data import cli
+
 from sedift_data.calibration._synthetic import mapping_errors_px
 from sedift_data.rig import Rig, read_rig
 
@@ -39,8 +39,20 @@ def calibrated(session: pathlib.Path, tmp_path_factory: pytest.TempPathFactory):
     cols, rows = board["inner_corners"]
     result = CliRunner().invoke(
         cli,
-        ["calibrate", str(session / "boards"), "--board", "chessboard", "--corners", f"{cols}x{rows}",
-         "--square-mm", str(board["square_m"] * 1000), "--out", str(out / "rig.json"), "--report", str(out / "report")],
+        [
+            "calibrate",
+            str(session / "boards"),
+            "--board",
+            "chessboard",
+            "--corners",
+            f"{cols}x{rows}",
+            "--square-mm",
+            str(board["square_m"] * 1000),
+            "--out",
+            str(out / "rig.json"),
+            "--report",
+            str(out / "report"),
+        ],
     )
     assert result.exit_code == 0, result.output
     return Rig.from_dict(truth["rig"]), read_rig(out / "rig.json"), result.output, out

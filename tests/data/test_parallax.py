@@ -1,4 +1,4 @@
-"""sedift_data.parallax: the remaining error of the infinite homography (paper eq. remainingerror)."""
+"""sedift_data.parallax: the remaining error of the infinite homography (eq. remainingerror)."""
 
 from __future__ import annotations
 
@@ -72,8 +72,11 @@ def test_bound_equals_the_simulated_error_of_the_homography() -> None:
 def test_output_grid_scaling_and_rotation() -> None:
     # a portrait 1080x1440 camera on the 640x480 landscape output grid: f scales by 480/1080
     rig = _rig([0.01, 0.0, 0.0], rgb_size=(1080, 1440))
-    rig = Rig(rgb=Camera(K=[[1000.0, 0, 539.5], [0, 1000.0, 719.5], [0, 0, 1]], size_wh=(1080, 1440)),
-              thermal=rig.thermal, t=[0.01, 0, 0])
+    rig = Rig(
+        rgb=Camera(K=[[1000.0, 0, 539.5], [0, 1000.0, 719.5], [0, 0, 1]], size_wh=(1080, 1440)),
+        thermal=rig.thermal,
+        t=[0.01, 0, 0],
+    )
     f_out = 1000.0 * 480 / 1080
     assert parallax_bound_px(rig, 2.5) == pytest.approx(f_out * 0.01 / 2.5)
     assert parallax_bound_px(rig.rotated(1), 2.5) == pytest.approx(parallax_bound_px(rig, 2.5))

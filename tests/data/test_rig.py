@@ -21,8 +21,12 @@ def _rot(axis: str, deg: float) -> np.ndarray:
 
 
 def _rig(*, dist_rgb=(0, 0, 0, 0, 0), dist_th=(0, 0, 0, 0, 0)) -> Rig:
-    rgb = Camera(K=[[1060.0, 0, 541.2], [0, 1064.0, 718.3], [0, 0, 1]], dist=dist_rgb, size_wh=(1080, 1440))
-    th = Camera(K=[[612.0, 0, 236.0], [0, 615.0, 322.5], [0, 0, 1]], dist=dist_th, size_wh=(480, 640))
+    rgb = Camera(
+        K=[[1060.0, 0, 541.2], [0, 1064.0, 718.3], [0, 0, 1]], dist=dist_rgb, size_wh=(1080, 1440)
+    )
+    th = Camera(
+        K=[[612.0, 0, 236.0], [0, 615.0, 322.5], [0, 0, 1]], dist=dist_th, size_wh=(480, 640)
+    )
     R = _rot("y", 1.2) @ _rot("x", -0.7) @ _rot("z", 0.4)
     return Rig(rgb=rgb, thermal=th, R=R, t=[-0.011, 0.002, 0.001], source="truth")
 
@@ -186,9 +190,13 @@ def test_rotated_rig_keeps_the_geometry() -> None:
         rot = rig.rotated(k)
         _, Q = rig.rgb.rotated(k)
         Xr = X @ Q.T  # the same points in the rotated RGB frame
-        np.testing.assert_allclose(_project(rot.rgb, Xr), _rot90_pixel_map((1080, 1440), k)(xy_rgb), atol=1e-6)
         np.testing.assert_allclose(
-            _project(rot.thermal, Xr, rot.R, rot.t), _rot90_pixel_map((480, 640), k)(xy_th), atol=1e-6
+            _project(rot.rgb, Xr), _rot90_pixel_map((1080, 1440), k)(xy_rgb), atol=1e-6
+        )
+        np.testing.assert_allclose(
+            _project(rot.thermal, Xr, rot.R, rot.t),
+            _rot90_pixel_map((480, 640), k)(xy_th),
+            atol=1e-6,
         )
         assert rot.baseline_m == pytest.approx(rig.baseline_m)
 
@@ -204,8 +212,12 @@ def test_plane_homography_is_exact_on_the_plane(normal) -> None:
     X = rays * (d / (rays @ n))[:, None]
     xy_rgb = _project(rig.rgb, X)
     xy_th = _project(rig.thermal, X, rig.R, rig.t)
-    np.testing.assert_allclose(_apply(rig.thermal_from_rgb_plane(d, normal=normal), xy_rgb), xy_th, atol=1e-6)
-    np.testing.assert_allclose(_apply(rig.rgb_from_thermal_plane(d, normal=normal), xy_th), xy_rgb, atol=1e-6)
+    np.testing.assert_allclose(
+        _apply(rig.thermal_from_rgb_plane(d, normal=normal), xy_rgb), xy_th, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        _apply(rig.rgb_from_thermal_plane(d, normal=normal), xy_th), xy_rgb, atol=1e-6
+    )
     # the infinite homography is off by the parallax at 1.7 m
     assert np.abs(_apply(rig.rgb_from_thermal(), xy_th) - xy_rgb).max() > 1.0
     with pytest.raises(ValueError):
@@ -215,9 +227,15 @@ def test_plane_homography_is_exact_on_the_plane(normal) -> None:
 # ---------------------------------------------------------------------------------- files
 def test_rig_file_round_trip(tmp_path: pathlib.Path) -> None:
     rig = _rig(dist_rgb=(-0.1, 0.02, 0.001, 0.0005, 0.03))
-    rig = Rig(**{**rig.__dict__, "rms": {"rgb": 0.3, "thermal": 0.4, "stereo": 0.5},
-                 "views": {"used": ["a", "b"], "rejected": {"c": "no board"}}, "opencv": cv2.__version__,
-                 "extra": {"homography_note": "x"}})
+    rig = Rig(
+        **{
+            **rig.__dict__,
+            "rms": {"rgb": 0.3, "thermal": 0.4, "stereo": 0.5},
+            "views": {"used": ["a", "b"], "rejected": {"c": "no board"}},
+            "opencv": cv2.__version__,
+            "extra": {"homography_note": "x"},
+        }
+    )
     path = write_rig(rig, tmp_path / "sub" / "rig.json")
     data = json.loads(path.read_text())
     assert data["schema"] == 1 and data["source"] == "truth"
@@ -227,7 +245,9 @@ def test_rig_file_round_trip(tmp_path: pathlib.Path) -> None:
     np.testing.assert_array_equal(back.thermal.dist, rig.thermal.dist)
     np.testing.assert_array_equal(back.R, rig.R)
     np.testing.assert_array_equal(back.t, rig.t)
-    assert back.rms == rig.rms and back.views == rig.views and back.extra == {"homography_note": "x"}
+    assert (
+        back.rms == rig.rms and back.views == rig.views and back.extra == {"homography_note": "x"}
+    )
     assert back.to_dict() == rig.to_dict()
     assert not list(tmp_path.glob("sub/*.tmp"))
 
@@ -246,7 +266,7 @@ def test_read_rig_by_name_finds_the_shipped_nominal_rig() -> None:
     [
         ("{not json", "not valid JSON"),
         ('{"schema": 2}', "schema 2"),
-        ('[1, 2]', "JSON object"),
+        ("[1, 2]", "JSON object"),
         ('{"schema": 1, "rgb": {}, "thermal": {}, "R": [], "t": []}', "rgb camera"),
         (None, "K must have shape"),
         (None, "rotation"),
