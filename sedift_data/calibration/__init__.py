@@ -1,1 +1,45 @@
-"""Board calibration of an RGB-thermal rig: detection, solves, report, factory PiP alignment."""
+"""Board calibration of an RGB-thermal rig: detection, solves, report, factory PiP alignment.
+
+See docs/calibration.md. OpenCV, scipy and matplotlib are imported inside the functions that
+need them, so importing this package stays cheap.
+"""
+
+from __future__ import annotations
+
+from sedift_data.calibration.boards import BoardSpec, Detection, detect_board
+from sedift_data.calibration.pip import rig_from_pip, rig_from_pip_files
+from sedift_data.calibration.pipeline import (
+    CalibrationConfig,
+    CalibrationResult,
+    Verdict,
+    calibrate_rig,
+    run_calibration,
+    write_calibration,
+)
+from sedift_data.calibration.report import format_summary, write_report
+from sedift_data.calibration.solve import (
+    CameraSolution,
+    StereoSolution,
+    calibrate_camera,
+    calibrate_stereo,
+)
+
+__all__ = [
+    "BoardSpec",
+    "CalibrationConfig",
+    "CalibrationResult",
+    "CameraSolution",
+    "Detection",
+    "StereoSolution",
+    "Verdict",
+    "calibrate_camera",
+    "calibrate_rig",
+    "calibrate_stereo",
+    "detect_board",
+    "format_summary",
+    "rig_from_pip",
+    "rig_from_pip_files",
+    "run_calibration",
+    "write_calibration",
+    "write_report",
+]
