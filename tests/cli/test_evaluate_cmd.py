@@ -18,7 +18,8 @@ def _checkpoint(data: pathlib.Path, run: pathlib.Path, arch: str) -> pathlib.Pat
     from sedift_model.config import TrainConfig
     from sedift_model.data import compute_normalisation
 
-    cfg = TrainConfig(data=data, out=run, arch=arch, width=0.0625, epochs=1)  # type: ignore[arg-type]
+    cfg = TrainConfig(data=data, out=run, arch=arch,  # type: ignore[arg-type]
+                      width=0.0625, epochs=1)
     norm = compute_normalisation(open_dataset(data).select(split="train"),
                                  direction=cfg.direction, target_range=cfg.target_range)
     torch.manual_seed(0)

@@ -32,7 +32,8 @@ def _items(kind: str, n: int = 6) -> list[EvalItem]:
         if kind == "identical":
             pred = target.copy()
         else:
-            pred = cv2.GaussianBlur(rng.uniform(-1, 1, target.shape).astype(np.float32), (0, 0), 1.5)
+            noise = rng.uniform(-1, 1, target.shape).astype(np.float32)
+            pred = cv2.GaussianBlur(noise, (0, 0), 1.5)
         out.append(EvalItem(
             image_id=f"i{k}", category=("object", "urban", "nature")[k % 3],
             input_unit=cv2.GaussianBlur(rng.uniform(-1, 1, target.shape).astype(np.float32),
