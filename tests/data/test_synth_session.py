@@ -315,3 +315,15 @@ def test_config_round_trip() -> None:
     assert SynthConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="unknown"):
         SynthConfig.from_dict({"captures": 1, "colour": "red"})
+
+
+def test_importing_the_package_stays_light() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, sedift_data.synth; "
+        "print(sorted(m for m in ('cv2', 'pandas', 'h5py', 'torch', 'tqdm') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
