@@ -155,4 +155,5 @@ def make_weather_series(
         sign = -sign
     fronts -= fronts.mean()
     temp = seasonal + diurnal + slow + fronts + 0.3 * rng.standard_normal(hours)
+    temp = np.round(temp, 2)  # what weather.csv holds, so the renderer and a reader agree
     return WeatherSeries(start_utc=start_utc, temp_c=temp, clearness=clear)

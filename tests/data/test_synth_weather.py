@@ -52,7 +52,7 @@ def test_csv_reads_back_with_the_weather_package(tmp_path: pathlib.Path) -> None
     assert lines[0] == "time_utc,temp_c" and lines[1].startswith("2024-02-27T00:00:00Z,")
     (series,) = read_weather_csv(path)
     assert len(series.temp_c) == 100
-    assert np.allclose(series.temp_c, s.temp_c, atol=0.006)
+    assert np.array_equal(np.asarray(series.temp_c, dtype=np.float64), s.temp_c)
 
 
 def test_rejects_naive_or_unaligned_start() -> None:
