@@ -153,9 +153,8 @@ def _chessboard_sb(
     import cv2
 
     # SB's corners are used as they are: on real heated boards (uav_rgbt_6x5) a cornerSubPix
-    # pass moves them by 1-2 px and doubles the RMS. On strongly blurred synthetic boards SB
-    # over-estimates the focal length by up to ~1.5 % (docs/calibration.md); use
-    # --detector classic there.
+    # pass moves them by 1-2 px and doubles the RMS, and against the true corners of a
+    # synthetic session they are the most accurate we have (docs/calibration.md)
     ok, corners = cv2.findChessboardCornersSB(gray, board.corners, flags=flags)
     if not ok:
         return None

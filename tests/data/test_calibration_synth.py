@@ -83,3 +83,31 @@ def test_demo_outputs(calibrated) -> None:
     assert rig.source == "board" and len(rig.views["used"]) >= 12
     assert "verdict" in output and "parallax" in output
     assert (out / "report" / "report.json").is_file()
+
+
+def test_detected_corners_match_the_true_corners(session: pathlib.Path) -> None:
+    # the detector's corners against truth.json's true corner positions (5 views)
+    from sedift_data.calibration.boards import BoardSpec
+    from sedift_data.calibration.views import detect_in_image
+    from sedift_data.capture import read_capture
+
+    truth = json.loads((session / "truth.json").read_text())
+    board = BoardSpec(corners=tuple(truth["board"]["inner_corners"]), square_mm=35)
+    errors: dict[str, list[np.ndarray]] = {"rgb": [], "thermal": []}
+    for rec in truth["boards"][:5]:
+        cap = read_capture(session / rec["file"])
+        for modality, image in (("rgb", cap.visible), ("thermal", cap.temp_c)):
+            det = detect_in_image(image, board, modality=modality)
+            assert det is not None, (rec["name"], modality)
+            true_xy = np.asarray(rec[f"corners_{modality}_xy"])
+            # match by position: OpenCV lists this board's rows in the opposite order to
+            # truth.json's board frame (a flipped but equally valid planar frame)
+            nearest = np.linalg.norm(det.xy[:, None] - true_xy[None], axis=2).argmin(axis=1)
+            assert len(set(nearest.tolist())) == board.n_points
+            errors[modality].append(det.xy - true_xy[nearest])
+    rms = {
+        m: float(np.sqrt(np.mean(np.sum(np.concatenate(e) ** 2, axis=1))))
+        for m, e in errors.items()
+    }
+    assert rms["rgb"] < 0.3, rms  # visible px (1080x1440)
+    assert rms["thermal"] < 0.75, rms  # stored thermal px (480x640) = 0.19 native px
