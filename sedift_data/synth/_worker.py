@@ -145,6 +145,24 @@ def _pip(rig: TrueRig) -> Any:
     )
 
 
+def file_mode() -> int:
+    """The mode a plain ``open()`` would give a new file (0o666 less the umask).
+
+    ``tempfile.mkstemp`` creates 0600 files; published files should be readable like any
+    other (a dataset is often shared).
+    """
+    mode = _MODE.get("mode")
+    if mode is None:
+        umask = os.umask(0o022)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+        _MODE["mode"] = mode
+    return mode
+
+
+_MODE: dict[str, int] = {}
+
+
 def _atomic_imwrite(path: Path, image: npt.NDArray[Any], params: list[int] | None = None) -> None:
     import cv2
 
@@ -154,6 +172,7 @@ def _atomic_imwrite(path: Path, image: npt.NDArray[Any], params: list[int] | Non
     try:
         if not cv2.imwrite(tmp, image, params or []):
             raise OSError(f"OpenCV could not write {path}")
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -239,6 +258,7 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
             camera=camera,
             pip=_pip(rig),
         )
+        os.chmod(path, file_mode())  # the writer's temp file is 0600
         record["file"] = path.relative_to(out).as_posix()
     else:
         import cv2

@@ -170,6 +170,9 @@ def _atomic_write_text(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
+        from sedift_data.synth._worker import file_mode
+
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -334,7 +337,7 @@ def synth_session(
     _atomic_write_text(out / "weather.csv", weather.to_csv_text())
     truth = _truth(config, tz_name, board_recs, cap_recs)
     truth_path = out / "truth.json"
-    _atomic_write_text(truth_path, json.dumps(truth, indent=1) + "\n")
+    _atomic_write_text(truth_path, _compact_json(truth))
     by_cat = {c: sum(r["category"] == c for r in cap_recs) for c in CATEGORIES}
     depths = [d for r in cap_recs for d in r["depth_range_m"]]
     return SynthResult(
@@ -369,6 +372,20 @@ def _run(jobs: list[dict[str, Any]], n_workers: int) -> Iterator[dict[str, Any]]
         max_workers=n_workers, mp_context=ctx, initializer=_worker.init_worker
     ) as pool:
         yield from pool.map(_worker.render_job, jobs, chunksize=1)
+
+
+def _compact_json(data: dict[str, Any]) -> str:
+    """Indented JSON with every list of plain numbers on one line (points, K rows, ...)."""
+    import re
+
+    text = json.dumps(data, indent=1)
+    number_list = re.compile(r"\[\s*(-?[0-9][-+0-9.eE]*(?:,\s*-?[0-9][-+0-9.eE]*)*)\s*\]")
+    return (
+        number_list.sub(
+            lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text
+        )
+        + "\n"
+    )
 
 
 def _spawn_can_import_main() -> bool:

@@ -54,6 +54,13 @@ def test_layout_and_summary(session) -> None:  # type: ignore[no-untyped-def]
         assert (out / c["file"]).is_file()
     for cat in ("urban", "nature", "object"):  # a stable first file per category (make demo)
         assert (out / "captures" / cat / f"{cat}_0000.jpg").is_file()
+    # published files get the mode of a plain open(), not mkstemp's 0600
+    import os
+
+    umask = os.umask(0o022)
+    os.umask(umask)
+    for p in (out / "truth.json", out / "weather.csv", *result.files):
+        assert p.stat().st_mode & 0o777 == 0o666 & ~umask, p
     assert len(result.files) == 7 and all(p.is_file() for p in result.files)
     times = [c["time_utc"] for c in truth["captures"]]
     assert times == sorted(times)
