@@ -55,6 +55,12 @@ class BoardSpec:
             if not 0 < marker < self.square_mm:
                 raise ValueError(f"marker_mm must be in (0, square_mm), got {marker}")
             object.__setattr__(self, "marker_mm", float(marker))
+            import cv2
+
+            if not self.dictionary.startswith("DICT_") or not hasattr(cv2.aruco, self.dictionary):
+                raise ValueError(
+                    f"unknown ArUco dictionary {self.dictionary!r} (e.g. DICT_4X4_50, DICT_5X5_100)"
+                )
 
     @property
     def n_points(self) -> int:

@@ -142,7 +142,11 @@ def _read_image(path: Path, *, thermal: bool) -> npt.NDArray[np.generic]:
     if img is None:
         raise SediftError("cannot decode image (corrupt or unsupported format)", path=path)
     if img.ndim == 3:
-        img = cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2GRAY)
+        if img.shape[2] not in (3, 4):
+            raise SediftError(f"unsupported image with {img.shape[2]} channels", path=path)
+        img = cv2.cvtColor(np.ascontiguousarray(img[:, :, :3]), cv2.COLOR_BGR2GRAY)
+    if img.ndim != 2 or min(img.shape) < 8:
+        raise SediftError(f"unusable image of shape {img.shape}", path=path)
     return np.asarray(img)
 
 

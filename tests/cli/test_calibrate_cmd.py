@@ -88,6 +88,10 @@ def test_calibrate_errors_are_one_line(boards: pathlib.Path, tmp_path: pathlib.P
     assert r.exit_code == 2 and "COLSxROWS" in r.output
     r = runner.invoke(cli, ["calibrate", str(boards), "--refine", "joint", "--tz-zero"])
     assert r.exit_code == 2 and "joint" in r.output
+    r = runner.invoke(cli, ["calibrate", str(boards), "--board", "charuco", "--dictionary", "NOPE"])
+    assert r.exit_code == 2 and "unknown ArUco dictionary" in r.output
+    r = runner.invoke(cli, ["calibrate", str(boards), "--square-mm", "-3"])
+    assert r.exit_code == 2 and "square_mm" in r.output
     r = runner.invoke(cli, ["calibrate"])
     assert r.exit_code == 2 and "exactly one board folder" in r.output
     r = runner.invoke(cli, ["calibrate", "--from-pip"])

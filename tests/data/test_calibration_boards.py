@@ -86,7 +86,7 @@ def test_charuco_with_the_opencv5_api() -> None:
     )
     assert np.abs(det.xy - expected.reshape(-1, 2)).max() < 0.5
     with pytest.raises(ValueError, match="dictionary"):
-        detect_board(img, BoardSpec(kind="charuco", corners=(5, 4), dictionary="DICT_NOPE"))
+        BoardSpec(kind="charuco", corners=(5, 4), dictionary="DICT_NOPE")
 
 
 def test_preprocessing_variants_and_point_mapping() -> None:
