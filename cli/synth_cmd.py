@@ -91,9 +91,10 @@ def synth(
 
     OUT gets truth.json (the true rig, site, board and per capture the depth range and
     >= 20 sample points with their pixels in both cameras and true temperatures),
-    weather.csv (hourly air temperature, UTC), boards/ (chessboard views) and
-    captures/urban|nature|object/. An earlier synthetic session in OUT is replaced; any other
-    non-empty folder is refused. See docs/synth.md.
+    rig-truth.json (the true rig as a rig file, for --rig), weather.csv (hourly air
+    temperature, UTC), boards/ (chessboard views) and captures/urban|nature|object/.
+    An earlier synthetic session in OUT is replaced; any other non-empty folder is refused.
+    See docs/synth.md.
     """
     from sedift_data.synth import SynthConfig, synth_session
 
@@ -126,4 +127,5 @@ def synth(
         lo, hi = result.depth_range_m
         click.echo(f"depth     {lo:.1f} .. {hi:.1f} m")
     click.echo(f"truth     {result.truth_path}")
+    click.echo(f"true rig  {result.out_dir / 'rig-truth.json'}")
     click.echo(f"weather   {result.weather_path}")

@@ -3,6 +3,7 @@
 Layout of ``OUT`` (``layout="flir"``)::
 
     OUT/truth.json                 the rig, site, board, every capture's truth (docs/synth.md)
+    OUT/rig-truth.json             the true rig as a rig file (``--rig`` of build-dataset)
     OUT/weather.csv                time_utc,temp_c hourly (UTC, Z), 3 days before to the end
     OUT/boards/board_NNN.jpg       heated-chessboard views (FLIR radiometric JPEGs)
     OUT/captures/<category>/<category>_NNNN.jpg    urban, nature, object scene captures
@@ -55,7 +56,8 @@ EMISSIVITY = 0.95
 RELATIVE_HUMIDITY = 0.6
 BOARD_AIR_C = 21.0  # boards are photographed indoors
 MARKER = ".sedift-synth"  # written first, so an interrupted run can be replaced too
-_OWNED = ("truth.json", "weather.csv", "boards", "captures")
+RIG_FILE = "rig-truth.json"  # the true rig as a rig file, for --rig
+_OWNED = ("truth.json", RIG_FILE, "weather.csv", "boards", "captures")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -336,6 +338,7 @@ def synth_session(
         _write_pairs_csvs(out, records)
     _atomic_write_text(out / "weather.csv", weather.to_csv_text())
     truth = _truth(config, tz_name, board_recs, cap_recs)
+    _write_rig_file(out / RIG_FILE, truth["rig"])
     truth_path = out / "truth.json"
     _atomic_write_text(truth_path, _compact_json(truth))
     by_cat = {c: sum(r["category"] == c for r in cap_recs) for c in CATEGORIES}
@@ -372,6 +375,14 @@ def _run(jobs: list[dict[str, Any]], n_workers: int) -> Iterator[dict[str, Any]]
         max_workers=n_workers, mp_context=ctx, initializer=_worker.init_worker
     ) as pool:
         yield from pool.map(_worker.render_job, jobs, chunksize=1)
+
+
+def _write_rig_file(path: Path, rig: dict[str, Any]) -> None:
+    from sedift_data.rig import Rig, write_rig
+    from sedift_data.synth._worker import file_mode
+
+    write_rig(Rig.from_dict(rig), path)
+    os.chmod(path, file_mode())
 
 
 def _compact_json(data: dict[str, Any]) -> str:

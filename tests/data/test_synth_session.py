@@ -13,7 +13,7 @@ import pytest
 
 from sedift_data.capture import read_capture
 from sedift_data.errors import SynthOutputError
-from sedift_data.rig import Rig
+from sedift_data.rig import Rig, read_rig
 from sedift_data.synth import SynthConfig, synth_session
 from sedift_data.synth._capture import sample_bilinear
 
@@ -59,7 +59,7 @@ def test_layout_and_summary(session) -> None:  # type: ignore[no-untyped-def]
 
     umask = os.umask(0o022)
     os.umask(umask)
-    for p in (out / "truth.json", out / "weather.csv", *result.files):
+    for p in (out / "truth.json", out / "rig-truth.json", out / "weather.csv", *result.files):
         assert p.stat().st_mode & 0o777 == 0o666 & ~umask, p
     assert len(result.files) == 7 and all(p.is_file() for p in result.files)
     times = [c["time_utc"] for c in truth["captures"]]
@@ -95,8 +95,11 @@ def test_every_capture_reads_back_with_its_truth(session) -> None:  # type: igno
 
 
 def test_truth_points_are_consistent_with_the_rig(session) -> None:  # type: ignore[no-untyped-def]
-    _, truth, _ = session
+    out, truth, _ = session
     rig = Rig.from_dict(truth["rig"])
+    from_file = read_rig(out / "rig-truth.json")
+    assert from_file.source == "truth"
+    assert np.array_equal(from_file.thermal.K, rig.thermal.K) and np.array_equal(from_file.t, rig.t)
     assert rig.source == "truth"
     assert rig.rgb.size_wh == (1080, 1440) and rig.thermal.size_wh == (480, 640)
     assert 0.009 < np.linalg.norm(rig.t) < 0.013
