@@ -31,7 +31,6 @@ import importlib.resources
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,6 +39,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import RigFileError
 
 __all__ = [
@@ -556,16 +556,4 @@ def _scalar_json(value: Any) -> str:
 
 def write_rig(rig: Rig, path: str | os.PathLike[str]) -> Path:
     """Write ``rig`` as JSON atomically (temp file + ``os.replace``); returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = dumps_rig_json(rig.to_dict())
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, dumps_rig_json(rig.to_dict()))

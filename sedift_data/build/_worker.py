@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sedift_data.atomic import atomic_write_text
 from sedift_data.build.discover import CaptureRef
 from sedift_data.errors import SediftError
 
@@ -242,17 +243,7 @@ def _state_path(out: Path, name: str) -> Path:
 
 
 def _write_json_atomic(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(data, fh, indent=1, sort_keys=True)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, json.dumps(data, indent=1, sort_keys=True), fsync=True)
 
 
 def _registration_attr(setup: _WorkerSetup) -> str:

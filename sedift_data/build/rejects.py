@@ -15,6 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from sedift_data.atomic import atomic_write_text
+
 __all__ = ["REASONS", "REJECTS_NAME", "Reject", "count_reasons", "read_rejects", "write_rejects"]
 
 REJECTS_NAME = "rejects.csv"
@@ -69,17 +71,7 @@ def write_rejects(path: str | os.PathLike[str], rejects: Iterable[Reject]) -> Pa
     writer.writerow(["source", "reason", "detail"])
     for r in sorted(rejects):
         writer.writerow(r.to_row())
-    tmp = p.with_name(p.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return p
+    return atomic_write_text(p, buf.getvalue(), fsync=True)
 
 
 def read_rejects(path: str | os.PathLike[str]) -> list[Reject]:

@@ -15,7 +15,6 @@ float32 precision.
 from __future__ import annotations
 
 import os
-import tempfile
 from datetime import datetime
 from pathlib import Path
 from typing import Literal
@@ -23,6 +22,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.atomic import atomic_write_bytes
 from sedift_data.capture import CameraMeta, PipInfo, Position
 from sedift_data.flir import _container as C
 from sedift_data.flir import _records as R
@@ -131,16 +131,7 @@ def _render(raw: npt.NDArray[np.uint16], params: RadiometricParams, quality: int
 
 
 def _atomic_write(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_bytes(path, data)
 
 
 def write_flir_jpeg(

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sedift_data.atomic import atomic_path
 from sedift_data.errors import InputNotFoundError
 from sedift_data.shards.dataset import Dataset, open_dataset
 from sedift_data.shards.manifest import MANIFEST_NAME
@@ -234,12 +235,6 @@ def contact_sheet(
             ax.set_yticks([])
     fig.tight_layout()
     out = pathlib.Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    try:
+    with atomic_path(out, suffix=".png") as tmp:
         fig.savefig(tmp, format="png")
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return out

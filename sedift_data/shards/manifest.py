@@ -21,6 +21,7 @@ import pathlib
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import DatasetError, InputNotFoundError
 from sedift_data.shards import _schema
 
@@ -241,18 +242,8 @@ def manifest_from_shards(
 def write_manifest(data_dir: str | os.PathLike[str], manifest: Manifest) -> pathlib.Path:
     """Write ``<data_dir>/manifest.json`` atomically (temp file, fsync, ``os.replace``)."""
     path = pathlib.Path(data_dir) / MANIFEST_NAME
-    tmp = path.with_name(path.name + _schema.TMP_SUFFIX)
     text = json.dumps(manifest.to_dict(), indent=2, sort_keys=False) + "\n"
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, text, fsync=True)
 
 
 def read_manifest(data_dir: str | os.PathLike[str]) -> Manifest:

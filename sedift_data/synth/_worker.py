@@ -8,8 +8,6 @@ with ``_``, ``folder`` and ``pairs_row``.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
@@ -17,6 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.atomic import atomic_path
 from sedift_data.synth._rig_truth import TrueRig, make_true_rig
 
 __all__ = ["init_worker", "job_dict", "render_job", "rig_dict"]
@@ -145,38 +144,12 @@ def _pip(rig: TrueRig) -> Any:
     )
 
 
-def file_mode() -> int:
-    """The mode a plain ``open()`` would give a new file (0o666 less the umask).
-
-    ``tempfile.mkstemp`` creates 0600 files; published files should be readable like any
-    other (a dataset is often shared).
-    """
-    mode = _MODE.get("mode")
-    if mode is None:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        mode = 0o666 & ~umask
-        _MODE["mode"] = mode
-    return mode
-
-
-_MODE: dict[str, int] = {}
-
-
 def _atomic_imwrite(path: Path, image: npt.NDArray[Any], params: list[int] | None = None) -> None:
     import cv2
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        if not cv2.imwrite(tmp, image, params or []):
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        if not cv2.imwrite(str(tmp), image, params or []):
             raise OSError(f"OpenCV could not write {path}")
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def render_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -258,7 +231,6 @@ def render_job(job: dict[str, Any]) -> dict[str, Any]:
             camera=camera,
             pip=_pip(rig),
         )
-        os.chmod(path, file_mode())  # the writer's temp file is 0600
         record["file"] = path.relative_to(out).as_posix()
     else:
         import cv2

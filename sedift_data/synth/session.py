@@ -23,7 +23,6 @@ import json
 import logging
 import os
 import shutil
-import tempfile
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -34,6 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import SynthOutputError
 
 __all__ = ["SynthConfig", "SynthResult", "synth_session"]
@@ -167,18 +167,7 @@ class SynthResult:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        from sedift_data.synth._worker import file_mode
-
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text)
 
 
 def _is_session(out: Path) -> bool:
@@ -379,10 +368,7 @@ def _run(jobs: list[dict[str, Any]], n_workers: int) -> Iterator[dict[str, Any]]
 
 def _write_rig_file(path: Path, rig: dict[str, Any]) -> None:
     from sedift_data.rig import Rig, write_rig
-    from sedift_data.synth._worker import file_mode
-
     write_rig(Rig.from_dict(rig), path)
-    os.chmod(path, file_mode())
 
 
 def _compact_json(data: dict[str, Any]) -> str:

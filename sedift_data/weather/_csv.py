@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
+from sedift_data.atomic import atomic_path
 from sedift_data.errors import InputNotFoundError, WeatherFileError
 from sedift_data.weather._cells import ANY_CELL, cell_key, snap
 
@@ -149,8 +150,7 @@ def write_weather_csv(
     p = Path(path)
     rows = list(rows)
     with_pos = any(r[2] is not None for r in rows)
-    tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+    with atomic_path(p) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(["time_utc", "temp_c", "lat", "lon"] if with_pos else ["time_utc", "temp_c"])
         for hour, value, lat, lon in rows:
@@ -160,5 +160,4 @@ def write_weather_csv(
                             "" if lon is None else lon])
             else:
                 w.writerow([_iso_hour(hour), v])
-    os.replace(tmp, p)
     return len(rows)
