@@ -115,13 +115,13 @@ def test_registered_thermal_matches_the_truth_beyond_10_m(session: dict) -> None
     assert n_points >= 20
 
 
-@pytest.mark.slow
 def test_with_a_rig_calibrated_from_the_sessions_boards(tmp_path: Path) -> None:
     """The demo's path: synth -> calibrate (its boards) -> build-dataset -> compare with truth.
 
-    The tolerance is one pixel of the thermal *sensor* (160x120; the FLIR One Pro stores it
-    upsampled 4x, so 4 stored pixels): the calibrated rotation carries a few tenths of a
-    degree of error, which is what a 1 cm rig calibrated from 15 boards resolves.
+    Measured (seed 0, 15 boards): median 0.82, max 1.20 stored thermal px beyond 10 m. The
+    median must stay under 1 stored px; the worst point under 1.5 stored px (0.4 px of the
+    160x120 sensor, which the FLIR One Pro stores upsampled 4x): the calibrated rotation
+    carries about 0.1 degree of error, what a 1 cm rig calibrated from 15 boards resolves.
     """
     from click.testing import CliRunner
     from sedift_cli.data import cli
@@ -173,4 +173,6 @@ def test_with_a_rig_calibrated_from_the_sessions_boards(tmp_path: Path) -> None:
             )
             errors += list(np.hypot(*(mapped - np.array([p["thermal_xy"] for p in far])).T))
     assert len(errors) >= 20
-    assert max(errors) / upsample < 1.0, (np.median(errors), max(errors))
+    assert upsample == 4.0
+    assert np.median(errors) < 1.0, (np.median(errors), max(errors))
+    assert max(errors) < 1.5, (np.median(errors), max(errors))
