@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sedift_data.atomic import atomic_write_bytes
 from sedift_model.config import TrainConfig
 from sedift_model.data import Normalisation
 
@@ -19,17 +18,7 @@ __all__ = ["plot_loss_curve", "versions", "write_config_json", "write_metrics_cs
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+    atomic_write_bytes(path, data, fsync=True)
 
 
 def versions() -> dict[str, str]:

@@ -27,10 +27,8 @@ import dataclasses
 import datetime as dt
 import io
 import logging
-import os
 import pathlib
 import re
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,6 +36,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.atomic import atomic_path, atomic_write_text
 from sedift_data.errors import InputNotFoundError, RigFileError, SediftError
 
 __all__ = ["PredictConfig", "PredictResult", "Predicted", "predict"]
@@ -364,16 +363,9 @@ def _resize(a: npt.NDArray[Any], hw: tuple[int, int], *, mask: bool = False) -> 
 def _atomic_imwrite(path: pathlib.Path, image: npt.NDArray[Any]) -> pathlib.Path:
     import cv2
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        if not cv2.imwrite(tmp, image):
+    with atomic_path(path, suffix=path.suffix) as tmp:
+        if not cv2.imwrite(str(tmp), image):
             raise OSError(f"OpenCV could not write {path}")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return path
 
 
@@ -503,8 +495,4 @@ def _write_csv(path: pathlib.Path, items: Sequence[Predicted]) -> pathlib.Path:
             "" if i.l1 is None else f"{i.l1:.6f}", "" if i.l1_c is None else f"{i.l1_c:.4f}",
             i.weather_source, i.failure or "",
         ])
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-        f.write(buf.getvalue())
-    os.replace(tmp, path)
-    return path
+    return atomic_write_text(path, buf.getvalue())

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sedift_data.errors import InputNotFoundError, ShardSchemaError
+from sedift_data.errors import DatasetError, InputNotFoundError, ShardSchemaError
 from sedift_data.shards import _schema
 from sedift_data.shards.reader import ShardInfo, read_shard_info, read_shard_meta
 
@@ -246,7 +246,7 @@ class Dataset:
             values = [wanted] if isinstance(wanted, str) else list(wanted)
             unknown = [v for v in values if v not in known]
             if unknown:
-                raise ValueError(f"unknown {column} {unknown}; expected some of {known}")
+                raise DatasetError(f"unknown {column} {unknown}; expected some of {known}")
             keep &= self._meta[column].isin(values).to_numpy()
         return self._view(np.flatnonzero(keep))
 

@@ -15,7 +15,6 @@ import json
 import math
 import os
 import pathlib
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import InputNotFoundError, SediftError
 from sedift_model.evaluate.l1 import CATEGORIES, CATEGORY_TITLES, L1Table
 from sedift_model.evaluate.matching import FEATURES
@@ -219,16 +219,7 @@ class EvaluationReport:
 
 
 def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, text)
 
 
 def write_report_json(report: EvaluationReport, out_dir: str | os.PathLike[str]) -> pathlib.Path:

@@ -13,7 +13,7 @@ import pytest
 
 import sedift_data
 from sedift_data import Dataset, Sample, open_dataset, open_shards
-from sedift_data.errors import InputNotFoundError, ShardSchemaError
+from sedift_data.errors import DatasetError, InputNotFoundError, ShardSchemaError
 from sedift_data.testing import (
     TINY_GRAY_GAIN_C,
     TINY_OFFSET_C,
@@ -92,7 +92,7 @@ def test_select_views(tiny: pathlib.Path) -> None:
     s = urban_val[1]
     assert s.meta["split"] == "val" and s.meta["category"] == "urban"
     assert len(train.select(category="object")) == 2
-    with pytest.raises(ValueError, match="training"):
+    with pytest.raises(DatasetError, match="training"):
         ds.select(split="training")
 
 
