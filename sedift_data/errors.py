@@ -21,9 +21,9 @@ __all__ = [
     "SediftError",
     "ShardSchemaError",
     "SynthOutputError",
+    "WeatherFileError",
     "WeatherGapError",
     "WeatherRateLimitError",
-    "WeatherFileError",
     "WeatherUnavailableError",
 ]
 

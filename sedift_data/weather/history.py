@@ -31,9 +31,9 @@ __all__ = [
     "WeatherHistory",
     "WeatherQuery",
     "capture_hour",
-    "hour_to_datetime",
-    "history_hours",
     "fill_gaps",
+    "history_hours",
+    "hour_to_datetime",
 ]
 
 HOURS = 72

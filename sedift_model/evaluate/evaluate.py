@@ -24,7 +24,6 @@ import numpy.typing as npt
 from sedift_data.errors import DatasetError
 from sedift_model.evaluate.l1 import L1Accumulator, masked_l1
 from sedift_model.evaluate.matching import (
-    Feature,
     Matches,
     MatchingConfig,
     feature_unavailable,

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 from click.testing import CliRunner
-from sedift_cli.data import cli
 
+from sedift_cli.data import cli
 from sedift_data.shards.dataset import open_dataset
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "data"))

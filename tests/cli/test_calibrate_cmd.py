@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from sedift_cli.data import cli
 
+from sedift_cli.data import cli
 from sedift_data.calibration._synthetic import write_paired_board_set
 from sedift_data.calibration.boards import BoardSpec
 from sedift_data.rig import Camera, Rig, read_rig

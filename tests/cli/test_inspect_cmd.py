@@ -8,8 +8,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 from click.testing import CliRunner
-from sedift_cli.data import cli
 
+from sedift_cli.data import cli
 from sedift_data.capture import PipInfo, Position
 from sedift_data.flir import write_flir_jpeg
 from sedift_data.radiometry import RadiometricParams, temp_c_to_raw

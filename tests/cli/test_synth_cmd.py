@@ -6,6 +6,7 @@ import json
 import pathlib
 
 from click.testing import CliRunner
+
 from sedift_cli.data import cli
 
 

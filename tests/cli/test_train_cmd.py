@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import pytest
 import torch
 from click.testing import CliRunner
-from sedift_cli.model import cli
 
+from sedift_cli.model import cli
 from sedift_data.testing import write_tiny_dataset
 
 

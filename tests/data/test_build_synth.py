@@ -124,6 +124,7 @@ def test_with_a_rig_calibrated_from_the_sessions_boards(tmp_path: Path) -> None:
     carries about 0.1 degree of error, what a 1 cm rig calibrated from 15 boards resolves.
     """
     from click.testing import CliRunner
+
     from sedift_cli.data import cli
 
     if "calibrate" not in cli.list_commands(None):  # type: ignore[arg-type]

@@ -16,8 +16,8 @@ import pathlib
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from sedift_cli.data import cli
 
+from sedift_cli.data import cli
 from sedift_data.calibration._synthetic import mapping_errors_px
 from sedift_data.rig import Rig, read_rig
 

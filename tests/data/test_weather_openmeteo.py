@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import requests
+from _openmeteo_server import ArchiveState, RunningServer, archive_server, truth_c
 
 from sedift_data.errors import WeatherGapError, WeatherRateLimitError, WeatherUnavailableError
 from sedift_data.weather import WeatherClient, WeatherConfig, WeatherQuery, resolve_capture_time
 from sedift_data.weather._openmeteo import parse_archive_body
-from _openmeteo_server import ArchiveState, RunningServer, archive_server, truth_c
 
 HANNOVER = (52.376, 9.732)
 CELL = (52.40, 9.75)  # HANNOVER snapped to the 0.05 degree grid

@@ -183,7 +183,7 @@ def test_config_round_trip_and_validation(tmp_path: pathlib.Path) -> None:
 
 def test_public_names_resolve_to_the_functions() -> None:
     import sedift_model
-    import sedift_model.evaluate.plots  # noqa: F401  (a late sub-module import must not rebind)
+    import sedift_model.evaluate.plots
     from sedift_model.evaluate import evaluate as fn
 
     assert callable(fn) and fn.__name__ == "evaluate"
