@@ -12,23 +12,10 @@ from sedift_cli.model import cli
 
 
 def _checkpoint(data: pathlib.Path, run: pathlib.Path, arch: str) -> pathlib.Path:
-    torch = pytest.importorskip("torch")
-    from sedift_data import open_dataset
-    from sedift_model.checkpoint import save_checkpoint
-    from sedift_model.config import TrainConfig
-    from sedift_model.data import compute_normalisation
+    pytest.importorskip("torch")
+    from sedift_model.testing import write_untrained_checkpoint
 
-    cfg = TrainConfig(data=data, out=run, arch=arch,  # type: ignore[arg-type]
-                      width=0.0625, epochs=1)
-    norm = compute_normalisation(open_dataset(data).select(split="train"),
-                                 direction=cfg.direction, target_range=cfg.target_range)
-    torch.manual_seed(0)
-    net = cfg.network_config().build()
-    run.mkdir(parents=True)
-    return save_checkpoint(run / "best.pt", {
-        "network": cfg.network_config().to_dict(), "state_dict": net.state_dict(), "epoch": 1,
-        "normalisation": norm.to_dict(), "config": cfg.to_dict(),
-    })
+    return write_untrained_checkpoint(data, run, arch=arch)  # type: ignore[arg-type]
 
 
 @pytest.fixture(scope="module")

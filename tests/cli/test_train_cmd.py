@@ -5,23 +5,14 @@ from __future__ import annotations
 import csv
 import pathlib
 import time
-from collections.abc import Iterator
 
 import pytest
-import torch
 from click.testing import CliRunner
 
 from sedift_cli.model import cli
 from sedift_data.testing import write_tiny_dataset
 
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread() -> Iterator[None]:
-    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _val_l1(run: pathlib.Path) -> list[float]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -11,16 +10,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from sedift_model.network import GLOBAL_DIM, SediftUNet, build_network
-
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread() -> Iterator[None]:
-    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 # The paper's text (VGG16 encoder; t-conv + conv3 decoder 512x3, 512x3, 256x3, 128x2, 64x2;
 # 1x1 head; fusion 584 -> 512) gives these; the paper's table reports 41,857,666 / 42,336,898.

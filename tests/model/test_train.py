@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import json
 import pathlib
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -15,16 +14,6 @@ from sedift_data.testing import write_tiny_dataset
 from sedift_model.checkpoint import load_checkpoint, read_checkpoint
 from sedift_model.config import TrainConfig, parse_size
 from sedift_model.train import train
-
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread() -> Iterator[None]:
-    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 # tiny and fast: 32x32 samples, width 1/16 (about 170 k parameters)
 FAST = {"width": 1 / 16, "size": (32, 32), "batch_size": 3, "lr": 1e-3}

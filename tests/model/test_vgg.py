@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pathlib
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -12,16 +11,6 @@ import torch.nn.functional as F
 from sedift_data.errors import CheckpointError, InputNotFoundError
 from sedift_model.network import build_network
 from sedift_model.vgg import VGG16_CONV_INDICES, load_vgg16_encoder, read_vgg16_state_dict
-
-
-@pytest.fixture(autouse=True)
-def _one_torch_thread() -> Iterator[None]:
-    # the test machine is shared: one thread avoids OpenMP oversubscription (10x slower)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
 
 WIDTHS = (64, 64, 128, 128, 256, 256, 256, 512, 512, 512, 512, 512, 512)
 
