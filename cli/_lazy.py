@@ -57,6 +57,12 @@ class LazyGroup(click.Group):
             return super().invoke(ctx)
         except SediftError as err:
             raise click.ClickException(str(err)) from err
+        except OSError as err:
+            # A path the user gave that cannot be read or written (missing folder, no
+            # permission, disk full): say which and why, without a traceback.
+            if err.filename is None:
+                raise
+            raise click.ClickException(f"{err.filename}: {err.strerror or err}") from err
 
 
 def configure_logging(verbose: int) -> None:

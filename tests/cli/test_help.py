@@ -45,3 +45,38 @@ def test_unknown_command_fails_cleanly() -> None:
     result = CliRunner().invoke(data_cli, ["no-such-command"])
     assert result.exit_code != 0
     assert "No such command" in result.output
+
+
+def test_unwritable_output_is_a_one_line_error(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    result = CliRunner().invoke(
+        data_cli, ["synth", str(blocker / "session"), "--captures", "1", "--boards", "0", "--workers", "1", "--quiet"]
+    )
+    assert result.exit_code == 1, result.output
+    assert "Error:" in result.output and str(blocker) in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+def test_lazy_group_turns_os_errors_on_user_paths_into_one_line() -> None:
+    from sedift_cli._lazy import LazyGroup
+
+    @click.group(cls=LazyGroup)
+    def app() -> None:
+        """Test app."""
+
+    @app.command()
+    def write() -> None:
+        """Fail like an unwritable --out."""
+        raise PermissionError(13, "Permission denied", "/root/out/rig.json")
+
+    @app.command()
+    def bug() -> None:
+        """An OSError without a file name is a bug: its traceback stays."""
+        raise OSError("socket exploded")
+
+    result = CliRunner().invoke(app, ["write"])
+    assert result.exit_code == 1
+    assert "Error: /root/out/rig.json: Permission denied" in result.output
+    result = CliRunner().invoke(app, ["bug"])
+    assert isinstance(result.exception, OSError) and not isinstance(result.exception, SystemExit)
