@@ -114,6 +114,9 @@ class Scene:
         quads: The rectangles.
         sky_colour: (3,) zenith colour of the sky.
         board: The board quad's index when ``category == "board"``.
+        up: (3,) unit vector of the world's up direction in the camera frame. Scenes are shot
+            with the phone held sideways (landscape), so up is the stored image's +x: rotated
+            90 degrees counter-clockwise onto the landscape output grid, the sky is on top.
         cache: Derived arrays (the renderer's quad table), filled on first use.
     """
 
@@ -121,7 +124,14 @@ class Scene:
     quads: tuple[Quad, ...]
     sky_colour: F64
     board: int | None = None
+    up: F64 = dataclasses.field(default_factory=lambda: np.array([0.0, -1.0, 0.0]))
     cache: dict[str, object] = dataclasses.field(default_factory=dict, repr=False, compare=False)
+
+
+# Scene captures are taken with the phone held sideways, as for the paper's landscape 480x640
+# images: the FLIR One Pro still stores portrait, so the world's up is the stored image's +x,
+# and registration's 90-degree counter-clockwise rotation puts the sky on top.
+LANDSCAPE_ROLL_RAD = math.pi / 2
 
 
 def _rot_x(a: float) -> F64:
@@ -287,14 +297,21 @@ class _Builder:
     def finish(
         self, category: str, *, pitch: float, roll: float, yaw: float, board: int | None = None
     ) -> Scene:
-        """Rotate every quad into the camera frame (camera pitched up by ``pitch``)."""
+        """Rotate every quad into the camera frame (camera pitched up by ``pitch``, rolled by
+        ``roll`` about its optical axis)."""
         R = _rot_z(roll) @ _rot_x(-pitch) @ _rot_y(yaw)
         quads = tuple(
             dataclasses.replace(q, centre=R @ q.centre, e1=R @ q.e1, e2=R @ q.e2)
             for q in self.quads
         )
         sky = np.array([0.38, 0.55, 0.85]) * self.rng.uniform(0.9, 1.1, 3)
-        return Scene(category=category, quads=quads, sky_colour=np.clip(sky, 0, 1), board=board)
+        return Scene(
+            category=category,
+            quads=quads,
+            sky_colour=np.clip(sky, 0, 1),
+            board=board,
+            up=R @ np.array([0.0, -1.0, 0.0]),
+        )
 
 
 def _ground(b: _Builder, y: float, material: str, depth: float) -> None:
@@ -366,7 +383,7 @@ def make_scene(category: Category, rng: np.random.Generator) -> Scene:
     return b.finish(
         category,
         pitch=pitch,
-        roll=float(rng.normal(0, 0.02)),
+        roll=LANDSCAPE_ROLL_RAD + float(rng.normal(0, 0.02)),
         yaw=float(np.clip(rng.normal(0, 0.06), -0.1, 0.1)),
     )
 

@@ -55,20 +55,23 @@ _ATLAS: dict[str, tuple[F32, F32, F32, F32]] = {}
 _SKY_STEP = 4  # the sky is smooth: shade it on every 4th pixel and upsample
 
 
-def _sky_fields(rays: F32) -> tuple[F32, F32]:
+def _sky_fields(rays: F32, up_cam: F64) -> tuple[F32, F32]:
     """Horizon mix and cloud noise on a coarse grid of a ray image (cached per ray image)."""
-    key = (rays.shape, float(rays[0, 0, 0]), float(rays[-1, -1, 1]))
+    key = (rays.shape, float(rays[0, 0, 0]), float(rays[-1, -1, 1]), *np.round(up_cam, 6))
     cached = _SKY.get(key)
     if cached is None:
         coarse = rays[_SKY_STEP // 2 :: _SKY_STEP, _SKY_STEP // 2 :: _SKY_STEP]
         d = coarse / np.linalg.norm(coarse, axis=-1, keepdims=True)
-        up = np.clip(-d[..., 1], 0.0, 1.0)  # y down: -y is up
+        up_v = np.asarray(up_cam, dtype=np.float64)
+        right_v = np.cross(up_v, np.array([0.0, 0.0, 1.0]))  # world-horizontal image axis
+        right_v /= max(float(np.linalg.norm(right_v)), 1e-12)
+        up = np.clip(d @ up_v, 0.0, 1.0)
         mix = np.exp(-up * 5.0).astype(np.float32)
         tile = texture_tile("clouds", seed=7, beta=1.6, min_period_px=3.0)
         n = sample_tile(
             tile,
-            np.ascontiguousarray(d[..., 0]).ravel(),
-            np.ascontiguousarray(d[..., 1]).ravel(),
+            np.ascontiguousarray(d @ -right_v, dtype=np.float32).ravel(),
+            np.ascontiguousarray(d @ -up_v, dtype=np.float32).ravel(),
             0.004,
             np.float32(0.0),
             np.float32(0.0),
@@ -86,7 +89,7 @@ def _sky_colour(scene: Scene, rays: F32, cloudiness: float) -> F32:
     """(H, W, 3) sky colour of a ray image: zenith-to-horizon gradient and clouds."""
     import cv2
 
-    mix, n = _sky_fields(rays)
+    mix, n = _sky_fields(rays, scene.up)
     shift = int(float(scene.sky_colour[0]) * 997.0) % 23
     n = np.roll(n, shift, axis=1)
     horizon = np.array([0.82, 0.86, 0.92], dtype=np.float32)
@@ -256,7 +259,7 @@ def surface_temperature(
     sky = hits.quad < 0
     if np.any(sky):
         d = rays[sky]
-        up = np.clip(-d[:, 1] / np.linalg.norm(d, axis=1), 0.0, 1.0)
+        up = np.clip((d @ scene.up) / np.linalg.norm(d, axis=1), 0.0, 1.0)
         sky_c = terms.get("sky", (air_c - 30.0, 0.0))[0]
         # near the horizon the sky's apparent temperature approaches the air's
         out[sky] = sky_c + (air_c - sky_c) * np.exp(-up / 0.15)

@@ -87,10 +87,12 @@ def test_a_near_object_shows_the_parallax_of_the_baseline(renderer: RigRenderer)
 def test_scenes_lie_between_2_5_and_50_m_and_fill_the_view(
     renderer: RigRenderer, category: str
 ) -> None:
-    below_horizon = renderer.rgb_rays[..., 1] > 0.2
     materials = set()
     for i in range(6):
         scene = make_scene(category, np.random.default_rng([9, i]))  # type: ignore[arg-type]
+        # shot in landscape: the world's up is the stored image's +x (see Scene.up)
+        assert scene.up[0] > 0.99, scene.up
+        below_horizon = renderer.rgb_rays @ scene.up < -0.2
         hits = renderer.cast_rgb(scene)
         depth = hits.depth[np.isfinite(hits.depth)]
         assert 2.5 <= depth.min() and depth.max() <= 50.0, (category, i)

@@ -74,7 +74,7 @@ def test_weather_history_changes_the_thermal_image_in_the_direction_of_inertia()
     """Same scene, same time, same final air temperature; different 72-hour histories."""
     rig = make_true_rig(0)
     renderer = RigRenderer(rig)
-    scene = make_scene("urban", np.random.default_rng(4))
+    scene = make_scene("urban", np.random.default_rng(5))  # a street with sky and every material
     warming = np.linspace(-2.0, 10.0, 72)  # a cold spell ending at 10 °C
     cooling = np.linspace(22.0, 10.0, 72)  # a warm spell ending at 10 °C
     assert warming[-1] == cooling[-1]
