@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+from typing import Any
 
 import cv2
 import numpy as np
@@ -194,20 +195,9 @@ def test_public_names_resolve_to_the_functions() -> None:
 # ------------------------------------------------------ the paper's two comparisons (slow)
 
 
-def _bench_module() -> object:
-    import importlib.util
-
-    path = pathlib.Path(__file__).resolve().parents[2] / "benchmarks" / "bench_paper.py"
-    spec = importlib.util.spec_from_file_location("bench_paper", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.slow
 def test_augmented_beats_regular_and_prediction_beats_no_prediction(
-    tmp_path: pathlib.Path,
+    tmp_path: pathlib.Path, bench_paper: Any,
 ) -> None:
     """Same data, budget and seed: the weather history lowers L1, and matching the prediction
     beats matching the RGB input for SIFT and ORB (minutes on 2 CPU cores).
@@ -222,7 +212,7 @@ def test_augmented_beats_regular_and_prediction_beats_no_prediction(
     from sedift_model.config import TrainConfig
     from sedift_model.train import train
 
-    bench = _bench_module()
+    bench = bench_paper
     data = bench.write_materials_dataset(  # type: ignore[attr-defined]
         tmp_path / "data", n_per_split=(48, 8, 24), size_hw=(64, 96), seed=0)
     reports = {}

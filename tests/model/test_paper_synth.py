@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+from typing import Any
 
 import pytest
 
@@ -16,20 +17,9 @@ EPOCHS = 40
 SEED = 0
 
 
-def _bench_module() -> object:
-    import importlib.util
-
-    path = pathlib.Path(__file__).resolve().parents[2] / "benchmarks" / "bench_paper.py"
-    spec = importlib.util.spec_from_file_location("bench_paper", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.slow
 def test_synth_session_augmented_beats_regular_and_prediction_beats_no_prediction(
-    tmp_path: pathlib.Path,
+    tmp_path: pathlib.Path, bench_paper: Any,
 ) -> None:
     """Same synthetic session (``bench_paper.py --source synth``), budget and seed: the
     weather history lowers L1, and matching the augmented network's prediction beats matching
@@ -49,7 +39,7 @@ def test_synth_session_augmented_beats_regular_and_prediction_beats_no_predictio
     from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
     from sedift_model.train import train
 
-    bench = _bench_module()
+    bench = bench_paper
     data = bench.write_synth_dataset(  # type: ignore[attr-defined]
         tmp_path, captures=CAPTURES, seed=SEED, size_hw=SIZE_HW
     )
