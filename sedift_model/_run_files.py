@@ -17,10 +17,6 @@ from sedift_model.data import Normalisation
 __all__ = ["plot_loss_curve", "versions", "write_config_json", "write_metrics_csv"]
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    atomic_write_bytes(path, data, fsync=True)
-
-
 def versions() -> dict[str, str]:
     """Versions of sedift and torch, recorded with every run and checkpoint."""
     from importlib.metadata import PackageNotFoundError, version
@@ -55,7 +51,8 @@ def write_config_json(
         "val_split_used": val_split,
         "versions": versions(),
     }
-    _atomic_write_bytes(path, (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
+    text = json.dumps(doc, indent=2, sort_keys=True) + "\n"
+    atomic_write_bytes(path, text.encode(), fsync=True)
 
 
 def write_metrics_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
@@ -68,7 +65,7 @@ def write_metrics_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     writer.writeheader()
     for row in rows:
         writer.writerow({k: ("" if _is_nan(v) else v) for k, v in row.items()})
-    _atomic_write_bytes(path, buf.getvalue().encode())
+    atomic_write_bytes(path, buf.getvalue().encode(), fsync=True)
 
 
 def _is_nan(value: Any) -> bool:
@@ -101,4 +98,4 @@ def plot_loss_curve(path: Path, rows: Sequence[dict[str, Any]], *, val_split: st
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue(), fsync=True)

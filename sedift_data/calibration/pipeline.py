@@ -444,11 +444,11 @@ def write_calibration(result: CalibrationResult, path: str | Path) -> Path:
         "verdict": result.verdict.to_dict(),
         "opencv": cv2.__version__,
     }
-    from sedift_data.calibration.report import _atomic_write_text
+    from sedift_data.atomic import atomic_write_text
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write_text(out, dumps_rig_json(doc))
+    atomic_write_text(out, dumps_rig_json(doc))
     return out
 
 

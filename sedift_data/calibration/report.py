@@ -24,10 +24,6 @@ from sedift_data.calibration.pipeline import CalibrationResult
 __all__ = ["format_summary", "write_report"]
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def _save(fig: Any, path: Path) -> None:
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=100)
@@ -167,7 +163,7 @@ def write_report(result: CalibrationResult, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "report.json", out / "per_view_errors.png", out / "residuals.png"]
-    _atomic_write_text(
+    atomic_write_text(
         paths[0], json.dumps(result.summary(), indent=1, default=_json_default) + "\n"
     )
     _per_view_plot(result, paths[1])
@@ -177,7 +173,7 @@ def write_report(result: CalibrationResult, out_dir: str | Path) -> list[Path]:
         _coverage_plot(result, m, p)
         paths.append(p)
     p = out / "summary.txt"
-    _atomic_write_text(p, format_summary(result) + "\n")
+    atomic_write_text(p, format_summary(result) + "\n")
     paths.append(p)
     if result.parallax is not None:
         t = result.parallax
@@ -185,7 +181,7 @@ def write_report(result: CalibrationResult, out_dir: str | Path) -> list[Path]:
         lines += [f"{d:>8g} m  {b:8.3f}" for d, b in zip(t.depths_m, t.bound_px, strict=True)]
         lines.append(f"below {t.tol_px:g} px beyond {t.depth_below_tol_m:.3f} m")
         p = out / "parallax.txt"
-        _atomic_write_text(p, "\n".join(lines) + "\n")
+        atomic_write_text(p, "\n".join(lines) + "\n")
         paths.append(p)
     return paths
 

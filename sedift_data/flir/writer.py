@@ -130,10 +130,6 @@ def _render(raw: npt.NDArray[np.uint16], params: RadiometricParams, quality: int
     return buf.tobytes()
 
 
-def _atomic_write(path: Path, data: bytes) -> Path:
-    return atomic_write_bytes(path, data)
-
-
 def write_flir_jpeg(
     path: str | os.PathLike[str],
     *,
@@ -220,7 +216,7 @@ def write_flir_jpeg(
         )
     segments.extend(C.split_chunks(fff, max_data=max_chunk_data))
     data = main[:insert_at] + b"".join(segments) + main[insert_at:]
-    return _atomic_write(Path(path), data)
+    return atomic_write_bytes(Path(path), data)
 
 
 def write_fff(
@@ -234,4 +230,4 @@ def write_fff(
 
     Takes the keyword arguments of :func:`build_fff`.
     """
-    return _atomic_write(Path(path), build_fff(raw=raw, params=params, **kwargs))  # type: ignore[arg-type]
+    return atomic_write_bytes(Path(path), build_fff(raw=raw, params=params, **kwargs))  # type: ignore[arg-type]

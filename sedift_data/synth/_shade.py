@@ -13,6 +13,7 @@ from sedift_data.synth._thermal import MATERIALS
 __all__ = ["point_temperature", "shade_visible", "surface_temperature"]
 
 F32 = npt.NDArray[np.float32]
+F64 = npt.NDArray[np.float64]
 
 
 _TEXTURES = {  # material -> (tile seed, spectral slope, texel size in metres, contrast)

@@ -166,10 +166,6 @@ class SynthResult:
         return sum(self.by_category.values())
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def _is_session(out: Path) -> bool:
     """True when ``out`` holds a synthetic session (finished: truth.json; or begun: marker)."""
     if (out / MARKER).is_file():
@@ -325,11 +321,11 @@ def synth_session(
     cap_recs = [r for r in records if r["kind"] == "capture"]
     if config.layout == "paired":
         _write_pairs_csvs(out, records)
-    _atomic_write_text(out / "weather.csv", weather.to_csv_text())
+    atomic_write_text(out / "weather.csv", weather.to_csv_text())
     truth = _truth(config, tz_name, board_recs, cap_recs)
     _write_rig_file(out / RIG_FILE, truth["rig"])
     truth_path = out / "truth.json"
-    _atomic_write_text(truth_path, _compact_json(truth))
+    atomic_write_text(truth_path, _compact_json(truth))
     by_cat = {c: sum(r["category"] == c for r in cap_recs) for c in CATEGORIES}
     depths = [d for r in cap_recs for d in r["depth_range_m"]]
     return SynthResult(
@@ -402,7 +398,7 @@ def _write_pairs_csvs(out: Path, records: list[dict[str, Any]]) -> None:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-        _atomic_write_text(out / folder / "pairs.csv", buf.getvalue())
+        atomic_write_text(out / folder / "pairs.csv", buf.getvalue())
 
 
 def _truth(

@@ -218,17 +218,13 @@ class EvaluationReport:
         )
 
 
-def _atomic_write_text(path: pathlib.Path, text: str) -> None:
-    atomic_write_text(path, text)
-
-
 def write_report_json(report: EvaluationReport, out_dir: str | os.PathLike[str]) -> pathlib.Path:
     """Write ``report.json`` atomically into ``out_dir``; returns its path."""
     path = pathlib.Path(out_dir) / REPORT_NAME
     d = report.to_dict()
     if not d["created_utc"]:
         d["created_utc"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    _atomic_write_text(path, json.dumps(d, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(path, json.dumps(d, indent=1, allow_nan=False) + "\n")
     return path
 
 
@@ -237,7 +233,7 @@ def write_tables_md(
 ) -> pathlib.Path:
     """Write :func:`render_tables` of ``reports`` to ``path`` (Markdown, atomically)."""
     out = pathlib.Path(path)
-    _atomic_write_text(out, render_tables(reports))
+    atomic_write_text(out, render_tables(reports))
     return out
 
 
