@@ -8,20 +8,22 @@
 
 Data sources (``--source``):
 
-- ``materials`` (default): a dataset written here, in the real shard format, of scenes made
+- ``materials``: a dataset written here, in the real shard format, of scenes made
   of six materials whose RGB grey level and temperature are in a scrambled order (so that the
   RGB and thermal images have edges in the same places with inconsistent polarity, as real
   RGB/thermal pairs do) and whose temperature responds to the last 24 h of the weather history
   with a material-specific gain (so that the weather vector carries information the image
   lacks).
-- ``synth``: ``sedift_data.synth.synth_session`` (the FLIR One Pro-style session with
-  materials, sun and thermal inertia) + ``sedift_data.build.build_dataset`` with the session's
-  true rig, trained at ``--size``.
+- ``synth`` (default): ``sedift_data.synth.synth_session`` (the FLIR One Pro-style session
+  with materials, sun and thermal inertia) + ``sedift_data.build.build_dataset`` with the
+  session's true rig, stored and trained at ``--size``.
 - ``tiny``: ``sedift_data.testing.write_tiny_dataset`` (thermal linear in grey: the
   "no prediction" baseline is already near perfect there, so comparison 2 is not meaningful).
 
-Run by hand (minutes on 2 CPU cores): ``python benchmarks/bench_paper.py [--epochs 30]``.
-It prints the paper-style tables, a summary next to the paper's figures, and the timings.
+Run by hand: ``python benchmarks/bench_paper.py [--seeds 0,1,2] [--source materials]``; the
+default (synthetic session, 80 captures at 120x160, 200 epochs) takes about 10 minutes per
+seed on 2 CPU cores. It prints the paper-style tables per seed, a summary next to the paper's
+figures, in how many seeds each comparison holds, and the timings.
 """
 
 from __future__ import annotations
@@ -131,63 +133,111 @@ def write_synth_dataset(root: pathlib.Path, *, captures: int, seed: int,
     return root / "data"
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--source", choices=("materials", "synth", "tiny"), default="materials")
-    p.add_argument("--train", type=int, default=64, help="training images")
-    p.add_argument("--val", type=int, default=8, help="validation images")
-    p.add_argument("--test", type=int, default=24, help="test images")
-    p.add_argument("--size", default="64x96", help="image size HxW")
-    p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--width", type=float, default=0.125, help="network channel multiplier")
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--dropout", type=float, default=0.0,
-                   help="dropout and skip dropout of both networks (the paper's high skip "
-                   "dropout slows learning too much for a CPU-sized budget)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="work folder (default: a temporary one)")
-    args = p.parse_args()
+# defaults per source: (train, val, test) images, size, epochs
+_DEFAULTS = {
+    "synth": ((48, 8, 24), "120x160", 200),
+    "materials": ((64, 8, 24), "64x96", 60),
+    "tiny": ((64, 8, 24), "64x96", 30),
+}
 
+
+def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3.0)) -> dict:
+    """What the matching protocol gives a perfect but blurred prediction on this test split.
+
+    The query is the real thermal image itself, blurred by a Gaussian of ``sigma`` px (the
+    networks' predictions are smooth); the baseline is the RGB input as always. No network is
+    involved. Returns ``{sigma: {feature: (auc, correct share)}}`` plus ``"no prediction"``.
+    """
+    import importlib
+
+    import cv2
+
+    from sedift_data import open_dataset
+    from sedift_model.config import DEFAULT_TARGET_RANGE
+    from sedift_model.data import SediftDataset, compute_normalisation
+    from sedift_model.evaluate import MatchingConfig
+
+    ev = importlib.import_module("sedift_model.evaluate.evaluate")
+    full = open_dataset(data)
+    norm = compute_normalisation(full.select(split="train"), direction="rgb2thermal",
+                                 target_range=DEFAULT_TARGET_RANGE["rgb2thermal"])
+    tds = SediftDataset(full.select(split="test"), norm, size=None, augment=False, cache=False)
+    base_items = []
+    for i in range(len(tds)):
+        smp = tds[i]
+        x_unit = smp["input"][0].numpy() * norm.input_scale + norm.input_mean
+        target = smp["target"][0].numpy()
+        base_items.append((2.0 * np.clip(x_unit, 0.0, 1.0) - 1.0, target,
+                           smp["mask"][0].numpy() > 0.5, str(smp["category"])))
+    out: dict = {"no prediction": {}}
+    for sigma in sigmas_px:
+        items = [ev.EvalItem(image_id=str(k), category=cat, input_unit=x.astype(np.float32),
+                             prediction=cv2.GaussianBlur(t, (0, 0), sigma), target=t,
+                             valid=v, unit_to_c=norm.unit_to_target_scale)
+                 for k, (x, t, v, cat) in enumerate(base_items)]
+        res = ev.evaluate_items(iter(items), matching=MatchingConfig(features=("sift", "orb")),
+                                thermal_target=True)
+        for method in ("prediction", "no_prediction"):
+            key = f"blur {sigma:g} px" if method == "prediction" else "no prediction"
+            out[key] = {f: (r[method].auc, r[method].n_correct / max(r[method].n_matches, 1))
+                        for f, r in res.matching.items()}
+    return out
+
+
+def default_args(source: str = "synth", **overrides: object) -> argparse.Namespace:
+    """The benchmark's settings for ``source`` (as ``main`` parses them), with overrides."""
+    split, size, epochs = _DEFAULTS[source]
+    args = argparse.Namespace(source=source, split=list(split), size=size, epochs=epochs,
+                              width=0.125, lr=1e-3, batch_size=8, dropout=0.0)
+    for key, value in overrides.items():
+        if not hasattr(args, key):
+            raise TypeError(f"unknown benchmark setting {key!r}")
+        setattr(args, key, value)
+    return args
+
+
+def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
+    """Data, both networks, both evaluations for one seed, in ``work``.
+
+    Returns:
+        ``{"markdown", "figures", "claims", "times", "ceiling"}``: the compare tables, the
+        L1/AUC/EER figures, ``{claim: holds}`` for the two comparisons, step timings (s) and
+        the :func:`blur_ceiling` table.
+    """
     from sedift_model.config import TrainConfig, parse_size
     from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
     from sedift_model.evaluate.compare import compare_reports
     from sedift_model.train import train
 
     size = parse_size(args.size)
-    work = pathlib.Path(args.out) if args.out else pathlib.Path(tempfile.mkdtemp("-bench-paper"))
-    if work.exists() and args.out:
-        shutil.rmtree(work)
     work.mkdir(parents=True, exist_ok=True)
     times: dict[str, float] = {}
     t = time.perf_counter()
-    split = (args.train, args.val, args.test)
+    split = tuple(args.split)
     if args.source == "materials":
-        data = write_materials_dataset(work / "data", n_per_split=split, size_hw=size,
-                                       seed=args.seed)
-        train_size = None
+        data = write_materials_dataset(work / "data", n_per_split=split, size_hw=size, seed=seed)
     elif args.source == "tiny":
         from sedift_data.testing import write_tiny_dataset
 
-        data = write_tiny_dataset(work / "data", n_per_split=split, size_hw=size, seed=args.seed)
-        train_size = None
+        data = write_tiny_dataset(work / "data", n_per_split=split, size_hw=size, seed=seed)
     else:
-        data = write_synth_dataset(work, captures=sum(split), seed=args.seed, size_hw=size)
-        train_size = None
+        data = write_synth_dataset(work, captures=sum(split), seed=seed, size_hw=size)
     times["data"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ceiling = blur_ceiling(data)
+    times["blur ceiling"] = time.perf_counter() - t
 
     reports = []
     for arch in ("regular", "augmented"):
         t = time.perf_counter()
         cfg = TrainConfig(data=data, out=work / "runs" / arch, arch=arch, width=args.width,
                           epochs=args.epochs, patience=args.epochs, batch_size=args.batch_size,
-                          lr=args.lr, augment=False, seed=args.seed, device="cpu",
-                          dropout=args.dropout, skip_dropout=args.dropout,
-                          size=train_size)
+                          lr=args.lr, augment=False, seed=seed, device="cpu",
+                          dropout=args.dropout, skip_dropout=args.dropout)
         result = train(cfg, progress=False)
         times[f"train {arch}"] = time.perf_counter() - t
-        print(f"{arch}: best val L1 {result.best_val_l1:.4f} at epoch {result.best_epoch} "
-              f"of {result.epochs}", flush=True)
+        print(f"seed {seed} {arch}: best val L1 {result.best_val_l1:.4f} at epoch "
+              f"{result.best_epoch} of {result.epochs}", flush=True)
         t = time.perf_counter()
         evaluate(EvaluationConfig(checkpoint=work / "runs" / arch / "best.pt", data=data,
                                   out=work / "eval" / arch,
@@ -195,41 +245,99 @@ def main() -> int:
         times[f"evaluate {arch}"] = time.perf_counter() - t
         reports.append(work / "eval" / arch)
     cmp = compare_reports(reports, out=work / "compare")
-    print()
-    print(cmp.markdown)
-
     reg, aug = cmp.reports
-    print(f"Summary (RGB-Thermal, {args.source} data, {sum(split)} images {args.size}, "
-          f"{args.epochs} epochs, width {args.width}, lr {args.lr}, dropout {args.dropout}, "
-          f"seed {args.seed})\n")
-    print("| measure | no prediction | Regular, L1 | Augmented, L1 | paper (none / reg / aug) |")
-    print("|---|---|---|---|---|")
+    fig: dict[str, object] = {"l1": (reg.l1.l1["all"], aug.l1.l1["all"])}
+    claims = {"L1: augmented < regular": aug.l1.l1["all"] < reg.l1.l1["all"]}
+    for f in ("sift", "orb"):
+        base = aug.matching[f]["no_prediction"]
+        r, a = reg.matching[f]["prediction"], aug.matching[f]["prediction"]
+        fig[f] = {m: tuple(getattr(x, m) for x in (base, r, a)) for m in ("auc", "eer")}
+        fig[f]["correct"] = tuple(x.n_correct / max(x.n_matches, 1) for x in (base, r, a))
+        claims[f"{f.upper()} AUC: augmented > no prediction"] = (a.auc or 0) > (base.auc or 0)
+    for f in ("sift", "orb"):
+        base_c, _, aug_c = fig[f]["correct"]
+        claims[f"{f.upper()} correct share: augmented > no prediction"] = aug_c > base_c
+    return {"markdown": cmp.markdown, "figures": fig, "claims": claims, "times": times,
+            "ceiling": ceiling}
+
+
+def _g(v: object) -> str:
+    return "–" if v is None else f"{v:.2f}"
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--source", choices=("synth", "materials", "tiny"), default="synth")
+    p.add_argument("--split", default=None,
+                   help="train,val,test images (synth: their sum is the number of captures, "
+                   "split 60/10/30 by content hash); default per source")
+    p.add_argument("--size", default=None, help="image size HxW (default: synth 120x160, "
+                   "others 64x96)")
+    p.add_argument("--epochs", type=int, default=None,
+                   help="epochs (default: synth 200, materials 60, tiny 30)")
+    p.add_argument("--width", type=float, default=0.125, help="network channel multiplier")
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--dropout", type=float, default=0.0,
+                   help="dropout and skip dropout of both networks (the paper's high skip "
+                   "dropout slows learning too much for a CPU-sized budget)")
+    p.add_argument("--seeds", default="0",
+                   help="comma-separated seeds; each gets its own data and both networks")
+    p.add_argument("--out", default=None, help="work folder (default: a temporary one)")
+    args = p.parse_args()
+    split, size, epochs = _DEFAULTS[args.source]
+    args.split = [int(v) for v in args.split.split(",")] if args.split else list(split)
+    args.size = args.size or size
+    args.epochs = args.epochs or epochs
+    seeds = [int(s) for s in args.seeds.split(",")]
+
+    work = pathlib.Path(args.out) if args.out else pathlib.Path(tempfile.mkdtemp("-bench-paper"))
+    if work.exists() and args.out:
+        shutil.rmtree(work)
+    runs = {}
+    for seed in seeds:
+        runs[seed] = run_seed(args, seed, work / f"seed{seed}")
+        print()
+        print(runs[seed]["markdown"])
+        print("Query = the real thermal image blurred (no network): AUC (correct share)\n")
+        print("| query | SIFT | ORB |\n|---|---|---|")
+        for query, per in runs[seed]["ceiling"].items():
+            print(f"| {query} | " + " | ".join(
+                f"{_g(per[f][0])} ({per[f][1]:.0%})" for f in ("sift", "orb")) + " |")
+        print(flush=True)
+
+    print(f"Summary (RGB-Thermal, {args.source} data, {sum(args.split)} images {args.size}, "
+          f"{args.epochs} epochs, width {args.width}, lr {args.lr}, dropout {args.dropout})\n")
+    print("| seed | measure | no prediction | Regular, L1 | Augmented, L1 | "
+          "paper (none / reg / aug) |")
+    print("|---|---|---|---|---|---|")
     pl = PAPER["l1_all"]
-    print(f"| L1 All ([-1,1]) | – | {reg.l1.l1['all']:.3f} | {aug.l1.l1['all']:.3f} | "
-          f"– / {pl['Regular, L1']} / {pl['Augmented, L1']} |")
-    if reg.l1.l1_c and aug.l1.l1_c:
-        print(f"| L1 All (°C) | – | {reg.l1.l1_c['all']:.2f} | {aug.l1.l1_c['all']:.2f} | – |")
-    ok = {"L1: augmented < regular": aug.l1.l1["all"] < reg.l1.l1["all"]}
-    for metric in ("auc", "eer"):
+    for seed, run in runs.items():
+        fig = run["figures"]
+        reg_l1, aug_l1 = fig["l1"]
+        print(f"| {seed} | L1 All ([-1,1]) | – | {reg_l1:.3f} | {aug_l1:.3f} | "
+              f"– / {pl['Regular, L1']} / {pl['Augmented, L1']} |")
+        for metric in ("auc", "eer"):
+            for f in ("sift", "orb"):
+                pf = PAPER[metric][f]
+                base, r, a = fig[f][metric]
+                print(f"| {seed} | {f.upper()} {metric.upper()} | {_g(base)} | {_g(r)} | "
+                      f"{_g(a)} | {pf['no prediction']} / {pf['Regular, L1']} / "
+                      f"{pf['Augmented, L1']} |")
         for f in ("sift", "orb"):
-            base = aug.matching[f]["no_prediction"]
-            r, a = reg.matching[f]["prediction"], aug.matching[f]["prediction"]
-            pf = PAPER[metric][f]
-
-            def g(x: object) -> str:
-                v = getattr(x, metric)
-                return "–" if v is None else f"{v:.2f}"
-
-            print(f"| {f.upper()} {metric.upper()} | {g(base)} | {g(r)} | {g(a)} | "
-                  f"{pf['no prediction']} / {pf['Regular, L1']} / {pf['Augmented, L1']} |")
-            if metric == "auc":
-                ok[f"{f.upper()} AUC: augmented > no prediction"] = (a.auc or 0) > (base.auc or 0)
+            base, r, a = fig[f]["correct"]
+            print(f"| {seed} | {f.upper()} correct matches | {base:.1%} | {r:.1%} | {a:.1%} "
+                  "| – |")
     print()
-    for claim, holds in ok.items():
-        print(f"{claim}: {'yes' if holds else 'NO'}")
-    print("\n| step | s |\n|---|---|")
-    for step, s in times.items():
-        print(f"| {step} | {s:.1f} |")
+    for claim in runs[seeds[0]]["claims"]:
+        held = [s for s, run in runs.items() if run["claims"][claim]]
+        print(f"{claim}: holds for {len(held)} of {len(seeds)} seeds"
+              + (f" (not for seed {', '.join(str(s) for s in seeds if s not in held)})"
+                 if len(held) < len(seeds) else ""))
+    print("\n| seed | step | s |\n|---|---|---|")
+    for seed, run in runs.items():
+        for step, s in run["times"].items():
+            print(f"| {seed} | {step} | {s:.1f} |")
     print(f"\noutputs: {work}")
     return 0
 
