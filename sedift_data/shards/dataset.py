@@ -115,7 +115,8 @@ def open_dataset(path: str | os.PathLike[str]) -> Dataset:
 class Dataset:
     """Samples of one or more shards; build it with :func:`open_dataset` or ``open_shards``.
 
-    ``len(ds)``, ``ds[i]`` (``0 <= i < len(ds)``; anything else raises IndexError),
+    ``len(ds)``, ``ds[i]`` (``-len(ds) <= i < len(ds)``, negatives count from the end as in a
+    Python sequence; anything else raises IndexError),
     ``ds.meta`` (one row per sample, in order), ``ds.select(...)`` (a filtered view).
     """
 
@@ -281,15 +282,16 @@ class Dataset:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
             raise TypeError(f"a dataset index is an int, got {type(index).__name__}")
         i = int(index)
-        if not 0 <= i < len(self):
-            raise IndexError(f"sample index {i} out of range 0..{len(self) - 1}")
-        return i
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"sample index {i} out of range {-n}..{n - 1}")
+        return i + n if i < 0 else i
 
     def __getitem__(self, index: int) -> Sample:
-        """The sample at position ``index`` (0 <= index < len; negatives are refused).
+        """The sample at position ``index`` (negatives count from the end, as in a list).
 
         Raises:
-            IndexError: ``index`` is negative or >= ``len(self)``.
+            IndexError: ``index`` is < ``-len(self)`` or >= ``len(self)``.
             TypeError: ``index`` is not an integer.
         """
         i = self._position(index)

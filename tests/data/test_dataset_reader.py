@@ -96,10 +96,24 @@ def test_select_views(tiny: pathlib.Path) -> None:
         ds.select(split="training")
 
 
-@pytest.mark.parametrize("bad", [-1, 16, 100])
+@pytest.mark.parametrize("bad", [-17, 16, 100])
 def test_out_of_range_index(tiny: pathlib.Path, bad: int) -> None:
+    ds = open_dataset(tiny)
+    assert len(ds) == 16
+    with pytest.raises(IndexError, match="out of range -16..15"):
+        ds[bad]
     with pytest.raises(IndexError):
-        open_dataset(tiny)[bad]
+        ds.read_array("thermal", bad)
+
+
+def test_negative_index_counts_from_the_end(tiny: pathlib.Path) -> None:
+    ds = open_dataset(tiny)
+    ids = list(ds.meta["image_id"])
+    assert ds[-1].meta["image_id"] == ids[-1] == ds[len(ds) - 1].meta["image_id"]
+    assert ds[-16].meta["image_id"] == ids[0]
+    np.testing.assert_array_equal(ds.read_array("thermal", -2), ds[14].thermal)
+    view = ds.select(split="val")
+    assert view[-1].meta["image_id"] == view.meta["image_id"].iloc[-1]
 
 
 def test_non_integer_index(tiny: pathlib.Path) -> None:
