@@ -139,6 +139,8 @@ _DEFAULTS = {
     "materials": ((64, 8, 24), "64x96", 60),
     "tiny": ((64, 8, 24), "64x96", 30),
 }
+# settings shared by every source (both networks get the same)
+_COMMON = {"width": 0.125, "lr": 1e-3, "batch_size": 8, "dropout": 0.0}
 
 
 def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3.0)) -> dict:
@@ -146,7 +148,8 @@ def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3
 
     The query is the real thermal image itself, blurred by a Gaussian of ``sigma`` px (the
     networks' predictions are smooth); the baseline is the RGB input as always. No network is
-    involved. Returns ``{sigma: {feature: (auc, correct share)}}`` plus ``"no prediction"``.
+    involved. Returns ``{query: {feature: (auc, correct share)}}``, ``query`` being
+    ``"no prediction"`` or ``"blur <sigma> px"``.
     """
     import importlib
 
@@ -162,25 +165,26 @@ def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3
     norm = compute_normalisation(full.select(split="train"), direction="rgb2thermal",
                                  target_range=DEFAULT_TARGET_RANGE["rgb2thermal"])
     tds = SediftDataset(full.select(split="test"), norm, size=None, augment=False, cache=False)
-    base_items = []
-    for i in range(len(tds)):
-        smp = tds[i]
-        x_unit = smp["input"][0].numpy() * norm.input_scale + norm.input_mean
-        target = smp["target"][0].numpy()
-        base_items.append((2.0 * np.clip(x_unit, 0.0, 1.0) - 1.0, target,
-                           smp["mask"][0].numpy() > 0.5, str(smp["category"])))
-    out: dict = {"no prediction": {}}
-    for sigma in sigmas_px:
-        items = [ev.EvalItem(image_id=str(k), category=cat, input_unit=x.astype(np.float32),
-                             prediction=cv2.GaussianBlur(t, (0, 0), sigma), target=t,
-                             valid=v, unit_to_c=norm.unit_to_target_scale)
-                 for k, (x, t, v, cat) in enumerate(base_items)]
-        res = ev.evaluate_items(iter(items), matching=MatchingConfig(features=("sift", "orb")),
-                                thermal_target=True)
-        for method in ("prediction", "no_prediction"):
-            key = f"blur {sigma:g} px" if method == "prediction" else "no prediction"
-            out[key] = {f: (r[method].auc, r[method].n_correct / max(r[method].n_matches, 1))
-                        for f, r in res.matching.items()}
+    samples = [tds[i] for i in range(len(tds))]
+    matching = MatchingConfig(features=("sift", "orb"))
+    out: dict = {}
+    for k, sigma in enumerate(sigmas_px):
+        items = []
+        for smp in samples:
+            target = smp["target"][0].numpy()
+            items.append(ev.EvalItem(
+                image_id=str(smp["index"]), category=str(smp["category"]),
+                input_unit=norm.input_to_unit(smp["input"][0].numpy()),
+                prediction=cv2.GaussianBlur(target, (0, 0), sigma), target=target,
+                valid=smp["mask"][0].numpy() > 0.5, unit_to_c=norm.unit_to_target_scale))
+        # the baseline does not depend on sigma: match it once
+        res = ev.evaluate_items(iter(items), matching=matching, thermal_target=True,
+                                baseline=k == 0)
+        for method, key in (("no_prediction", "no prediction"),
+                            ("prediction", f"blur {sigma:g} px")):
+            if method in res.matching["sift"]:
+                out[key] = {f: (r[method].auc, r[method].n_correct / max(r[method].n_matches, 1))
+                            for f, r in res.matching.items()}
     return out
 
 
@@ -188,7 +192,7 @@ def default_args(source: str = "synth", **overrides: object) -> argparse.Namespa
     """The benchmark's settings for ``source`` (as ``main`` parses them), with overrides."""
     split, size, epochs = _DEFAULTS[source]
     args = argparse.Namespace(source=source, split=list(split), size=size, epochs=epochs,
-                              width=0.125, lr=1e-3, batch_size=8, dropout=0.0)
+                              **_COMMON)
     for key, value in overrides.items():
         if not hasattr(args, key):
             raise TypeError(f"unknown benchmark setting {key!r}")
@@ -254,9 +258,8 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
         fig[f] = {m: tuple(getattr(x, m) for x in (base, r, a)) for m in ("auc", "eer")}
         fig[f]["correct"] = tuple(x.n_correct / max(x.n_matches, 1) for x in (base, r, a))
         claims[f"{f.upper()} AUC: augmented > no prediction"] = (a.auc or 0) > (base.auc or 0)
-    for f in ("sift", "orb"):
-        base_c, _, aug_c = fig[f]["correct"]
-        claims[f"{f.upper()} correct share: augmented > no prediction"] = aug_c > base_c
+        claims[f"{f.upper()} correct share: augmented > no prediction"] = (
+            fig[f]["correct"][2] > fig[f]["correct"][0])
     return {"markdown": cmp.markdown, "figures": fig, "claims": claims, "times": times,
             "ceiling": ceiling}
 
@@ -275,24 +278,26 @@ def main() -> int:
                    "others 64x96)")
     p.add_argument("--epochs", type=int, default=None,
                    help="epochs (default: synth 200, materials 60, tiny 30)")
-    p.add_argument("--width", type=float, default=0.125, help="network channel multiplier")
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--dropout", type=float, default=0.0,
+    p.add_argument("--width", type=float, default=_COMMON["width"],
+                   help="network channel multiplier")
+    p.add_argument("--lr", type=float, default=_COMMON["lr"])
+    p.add_argument("--batch-size", type=int, default=_COMMON["batch_size"])
+    p.add_argument("--dropout", type=float, default=_COMMON["dropout"],
                    help="dropout and skip dropout of both networks (the paper's high skip "
                    "dropout slows learning too much for a CPU-sized budget)")
     p.add_argument("--seeds", default="0",
                    help="comma-separated seeds; each gets its own data and both networks")
     p.add_argument("--out", default=None, help="work folder (default: a temporary one)")
-    args = p.parse_args()
-    split, size, epochs = _DEFAULTS[args.source]
-    args.split = [int(v) for v in args.split.split(",")] if args.split else list(split)
-    args.size = args.size or size
-    args.epochs = args.epochs or epochs
-    seeds = [int(s) for s in args.seeds.split(",")]
+    cli = p.parse_args()
+    given = {k: v for k, v in vars(cli).items()
+             if k not in ("source", "seeds", "out") and v is not None}
+    if "split" in given:
+        given["split"] = [int(v) for v in given["split"].split(",")]
+    args = default_args(cli.source, **given)
+    seeds = [int(s) for s in cli.seeds.split(",")]
 
-    work = pathlib.Path(args.out) if args.out else pathlib.Path(tempfile.mkdtemp("-bench-paper"))
-    if work.exists() and args.out:
+    work = pathlib.Path(cli.out) if cli.out else pathlib.Path(tempfile.mkdtemp("-bench-paper"))
+    if work.exists() and cli.out:
         shutil.rmtree(work)
     runs = {}
     for seed in seeds:

@@ -111,6 +111,12 @@ class Normalisation:
         out = (unit - np.float32(self.input_mean)) / np.float32(self.input_scale)
         return np.nan_to_num(out, nan=0.0).astype(np.float32)
 
+    def input_to_unit(self, network_input: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`input_image`, in [-1, 1]: the input image in the same units as a
+        prediction (gray 0..255, or thermal from its input range), clipped; float32."""
+        unit = np.asarray(network_input, np.float32) * self.input_scale + self.input_mean
+        return (2.0 * np.clip(unit, 0.0, 1.0) - 1.0).astype(np.float32)
+
     def target_image(self, sample: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(target, mask)``: (H, W) float32 in [-1, 1] (0 where invalid), (H, W) bool."""
         mask = np.asarray(sample.valid, dtype=bool)

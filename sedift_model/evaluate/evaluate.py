@@ -339,11 +339,10 @@ def evaluate(config: EvaluationConfig) -> EvaluationReport:
                     pred = net(x, w).float().cpu().numpy()[:, 0]
                 for k, s in enumerate(batch):
                     index = int(s["index"])
-                    x_unit = s["input"][0].numpy() * norm.input_scale + norm.input_mean
                     yield EvalItem(
                         image_id=ids[index] if ids else str(index),
                         category=str(s["category"]),
-                        input_unit=(2.0 * np.clip(x_unit, 0.0, 1.0) - 1.0).astype(np.float32),
+                        input_unit=norm.input_to_unit(s["input"][0].numpy()),
                         prediction=pred[k],
                         target=s["target"][0].numpy(),
                         valid=s["mask"][0].numpy() > 0.5,

@@ -72,6 +72,11 @@ def test_rgb2thermal_item_known_values(data_dir: pathlib.Path) -> None:
     np.testing.assert_allclose(
         norm.from_unit(item["target"][0].numpy())[valid], sample.thermal[valid], atol=1e-4
     )
+    # the input back in [-1, 1] (the "no prediction" query of the evaluation): 2 gray/255 - 1
+    np.testing.assert_allclose(
+        norm.input_to_unit(item["input"][0].numpy()), 2.0 * _gray(sample.rgb) / 255.0 - 1.0,
+        atol=1e-5,
+    )
 
 
 def test_thermal2rgb_item(data_dir: pathlib.Path) -> None:

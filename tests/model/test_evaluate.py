@@ -209,24 +209,12 @@ def test_augmented_beats_regular_and_prediction_beats_no_prediction(
     """
     torch = pytest.importorskip("torch")
     torch.set_num_threads(2)  # the one_torch_thread fixture restores the count afterwards
-    from sedift_model.config import TrainConfig
-    from sedift_model.train import train
-
     bench = bench_paper
-    data = bench.write_materials_dataset(  # type: ignore[attr-defined]
-        tmp_path / "data", n_per_split=(48, 8, 24), size_hw=(64, 96), seed=0)
-    reports = {}
-    for arch in ("regular", "augmented"):
-        cfg = TrainConfig(data=data, out=tmp_path / arch, arch=arch,  # type: ignore[arg-type]
-                          width=0.125, epochs=60, patience=60, batch_size=8, lr=1e-3,
-                          augment=False, dropout=0.0, skip_dropout=0.0, seed=0, device="cpu")
-        train(cfg, progress=False)
-        reports[arch] = evaluate(EvaluationConfig(
-            checkpoint=tmp_path / arch / "best.pt", data=data,
-            matching=MatchingConfig(features=("sift", "orb")), n_examples=0))
-    reg, aug = reports["regular"], reports["augmented"]
-    assert aug.l1.l1["all"] < reg.l1.l1["all"]
+    # the benchmark's materials run (64x96, 60 epochs, width 0.125), with 48 training images
+    args = bench.default_args("materials", split=[48, 8, 24])  # type: ignore[attr-defined]
+    fig = bench.run_seed(args, 0, tmp_path)["figures"]  # type: ignore[attr-defined]
+    reg_l1, aug_l1 = fig["l1"]
+    assert aug_l1 < reg_l1, ("l1", aug_l1, reg_l1)
     for f in ("sift", "orb"):
-        base = aug.matching[f]["no_prediction"].auc
-        pred = aug.matching[f]["prediction"].auc
+        base, _, pred = fig[f]["auc"]
         assert base is not None and pred is not None and pred > base, (f, pred, base)
