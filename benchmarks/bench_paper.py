@@ -46,6 +46,12 @@ PAPER = {
             "orb": {"no prediction": 0.65, "Regular, L1": 0.49, "Augmented, L1": 0.49}},
 }
 
+# matching figures kept per feature: (no prediction, regular, augmented) each
+_MEASURES = ("auc", "eer", "ranking_auc", "ranking_eer", "recall", "correct_share")
+_TITLES = {"auc": "AUC", "eer": "EER", "ranking_auc": "ranking AUC", "ranking_eer": "ranking EER",
+           "recall": "recall", "correct_share": "correct share"}
+
+
 # materials: grey level (0..255), base temperature (°C) and gain on the last 24 h mean air
 # temperature; grey order and temperature order are scrambled on purpose
 _GRAY = np.array([30, 70, 110, 150, 190, 230], np.float32)
@@ -148,8 +154,9 @@ def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3
 
     The query is the real thermal image itself, blurred by a Gaussian of ``sigma`` px (the
     networks' predictions are smooth); the baseline is the RGB input as always. No network is
-    involved. Returns ``{query: {feature: (auc, correct share)}}``, ``query`` being
-    ``"no prediction"`` or ``"blur <sigma> px"``.
+    involved. Returns ``{query: {feature: {measure: value}}}`` (measures: AUC, EER, ranking
+    AUC/EER, recall, correct share), ``query`` being ``"no prediction"`` or
+    ``"blur <sigma> px"``.
     """
     import importlib
 
@@ -183,7 +190,7 @@ def blur_ceiling(data: pathlib.Path, sigmas_px: tuple[float, ...] = (1.0, 2.0, 3
         for method, key in (("no_prediction", "no prediction"),
                             ("prediction", f"blur {sigma:g} px")):
             if method in res.matching["sift"]:
-                out[key] = {f: (r[method].auc, r[method].n_correct / max(r[method].n_matches, 1))
+                out[key] = {f: {m: getattr(r[method], m) for m in _MEASURES}
                             for f, r in res.matching.items()}
     return out
 
@@ -205,8 +212,9 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
 
     Returns:
         ``{"markdown", "figures", "claims", "times", "ceiling"}``: the compare tables, the
-        L1/AUC/EER figures, ``{claim: holds}`` for the two comparisons, step timings (s) and
-        the :func:`blur_ceiling` table.
+        figures (``"l1"``: (regular, augmented); per feature, per measure of ``_MEASURES``:
+        (no prediction, regular, augmented)), ``{claim: holds}`` for the comparisons, step
+        timings (s) and the :func:`blur_ceiling` table.
     """
     from sedift_model.config import TrainConfig, parse_size
     from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
@@ -255,11 +263,13 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
     for f in ("sift", "orb"):
         base = aug.matching[f]["no_prediction"]
         r, a = reg.matching[f]["prediction"], aug.matching[f]["prediction"]
-        fig[f] = {m: tuple(getattr(x, m) for x in (base, r, a)) for m in ("auc", "eer")}
-        fig[f]["correct"] = tuple(x.n_correct / max(x.n_matches, 1) for x in (base, r, a))
-        claims[f"{f.upper()} AUC: augmented > no prediction"] = (a.auc or 0) > (base.auc or 0)
-        claims[f"{f.upper()} correct share: augmented > no prediction"] = (
-            fig[f]["correct"][2] > fig[f]["correct"][0])
+        fig[f] = {m: tuple(getattr(x, m) for x in (base, r, a)) for m in _MEASURES}
+        for m, title in (("auc", "AUC"), ("eer", "EER"), ("ranking_auc", "ranking AUC"),
+                         ("recall", "recall")):
+            b_v, a_v = fig[f][m][0], fig[f][m][2]
+            held = a_v is not None and b_v is not None and (a_v < b_v if m == "eer" else a_v > b_v)
+            claims[f"{f.upper()} {title}: augmented {'<' if m == 'eer' else '>'} no prediction"] = (
+                held)
     return {"markdown": cmp.markdown, "figures": fig, "claims": claims, "times": times,
             "ceiling": ceiling}
 
@@ -304,11 +314,13 @@ def main() -> int:
         runs[seed] = run_seed(args, seed, work / f"seed{seed}")
         print()
         print(runs[seed]["markdown"])
-        print("Query = the real thermal image blurred (no network): AUC (correct share)\n")
+        print("Query = the real thermal image blurred (no network): AUC / ranking AUC "
+              "(recall)\n")
         print("| query | SIFT | ORB |\n|---|---|---|")
         for query, per in runs[seed]["ceiling"].items():
             print(f"| {query} | " + " | ".join(
-                f"{_g(per[f][0])} ({per[f][1]:.0%})" for f in ("sift", "orb")) + " |")
+                f"{_g(per[f]['auc'])} / {_g(per[f]['ranking_auc'])} ({_g(per[f]['recall'])})"
+                for f in ("sift", "orb")) + " |")
         print(flush=True)
 
     print(f"Summary (RGB-Thermal, {args.source} data, {sum(args.split)} images {args.size}, "
@@ -322,17 +334,14 @@ def main() -> int:
         reg_l1, aug_l1 = fig["l1"]
         print(f"| {seed} | L1 All ([-1,1]) | – | {reg_l1:.3f} | {aug_l1:.3f} | "
               f"– / {pl['Regular, L1']} / {pl['Augmented, L1']} |")
-        for metric in ("auc", "eer"):
+        for metric in _MEASURES:
             for f in ("sift", "orb"):
-                pf = PAPER[metric][f]
+                pf = PAPER.get(metric, {}).get(f)
+                paper = (f"{pf['no prediction']} / {pf['Regular, L1']} / {pf['Augmented, L1']}"
+                         if pf else "–")
                 base, r, a = fig[f][metric]
-                print(f"| {seed} | {f.upper()} {metric.upper()} | {_g(base)} | {_g(r)} | "
-                      f"{_g(a)} | {pf['no prediction']} / {pf['Regular, L1']} / "
-                      f"{pf['Augmented, L1']} |")
-        for f in ("sift", "orb"):
-            base, r, a = fig[f]["correct"]
-            print(f"| {seed} | {f.upper()} correct matches | {base:.1%} | {r:.1%} | {a:.1%} "
-                  "| – |")
+                print(f"| {seed} | {f.upper()} {_TITLES[metric]} | {_g(base)} | {_g(r)} | "
+                      f"{_g(a)} | {paper} |")
     print()
     for claim in runs[seeds[0]]["claims"]:
         held = [s for s, run in runs.items() if run["claims"][claim]]

@@ -32,7 +32,8 @@ from sedift_cli.compare_cmd import parse_features
     type=float,
     default=5.0,
     show_default=True,
-    help="A match is correct when its two keypoints are less than this many pixels apart "
+    help="A match is correct when its two keypoints are less than this many pixels apart, "
+    "and a query keypoint has a correspondence when some target keypoint is that close "
     "(pixels of the evaluated images, i.e. at the size the network was trained at).",
 )
 @click.option(
@@ -93,9 +94,11 @@ def evaluate(
 
     Prints the per-pixel L1 table (Objects / Buildings / Nature / All, in the paper's [-1, 1]
     units and in °C for thermal), and the AUC and EER of intermodal feature matching (SIFT,
-    SURF, ORB) for the prediction and for the "no prediction" baseline; writes report.json,
-    the tables as Markdown, ROC curves and example triptychs as PNG. See docs/evaluation.md
-    for what a positive, a negative and the threshold are.
+    SURF, ORB) for the prediction and for the "no prediction" baseline: positives are the
+    correspondences (query keypoints with a target keypoint under --max-distance-px),
+    negatives the wrong matches, the threshold is Lowe's ratio; the ranking AUC/EER (positives
+    = the correct matches only) and the counts follow. Writes report.json, the tables as
+    Markdown, ROC curves and example triptychs as PNG. Exact definitions: docs/evaluation.md.
     """
     from sedift_model.evaluate.evaluate import EvaluationConfig
     from sedift_model.evaluate.evaluate import evaluate as run_evaluation

@@ -170,28 +170,34 @@ def stretch_to_uint8(
 
 
 class _Pool:
-    """Pooled match scores and labels of one (feature, method)."""
+    """Pooled match scores, labels and correspondences of one (feature, method)."""
 
     def __init__(self) -> None:
         self.scores: list[npt.NDArray[np.float64]] = []
         self.labels: list[npt.NDArray[np.bool_]] = []
+        self.n_correspondences = 0
         self.n_images = 0
 
     def add(self, m: Matches) -> None:
         self.scores.append(m.ratio)
         self.labels.append(m.correct)
+        self.n_correspondences += m.n_correspondences
         self.n_images += 1
 
     def result(self) -> FeatureResult:
         s = np.concatenate(self.scores) if self.scores else np.zeros(0)
         y = np.concatenate(self.labels) if self.labels else np.zeros(0, bool)
-        curve = roc_curve(s, y)
+        curve = roc_curve(s, y, n_positives=self.n_correspondences)
+        ranking = roc_curve(s, y)
         return FeatureResult.from_curve(
             curve.fpr,
             curve.tpr,
             auc=curve.auc,
             eer=curve.eer,
+            ranking_auc=ranking.auc,
+            ranking_eer=ranking.eer,
             n_matches=int(s.size),
+            n_correspondences=self.n_correspondences,
             n_correct=int(y.sum()),
             n_images=self.n_images,
         )

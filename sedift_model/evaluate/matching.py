@@ -9,11 +9,15 @@ and the real *target* image of the other modality):
 3. every query descriptor is matched to its two nearest target descriptors by brute force
    (L2 for SIFT/SURF, Hamming for ORB); the match is the nearest one and its score is Lowe's
    ratio d1 / d2 (lower = more distinctive);
-4. a match is correct (a positive) when the query keypoint and the matched target keypoint lie
-   less than ``max_distance_px`` apart: the images are aligned, so a true correspondence sits at
-   the same pixel up to the registration error (< 5 px in the paper).
+4. a match is correct when the query keypoint and the matched target keypoint lie less than
+   ``max_distance_px`` apart: the images are aligned, so a true correspondence sits at the same
+   pixel up to the registration error (< 5 px in the paper); a query keypoint has a
+   correspondence (is a positive) when some target keypoint lies that close to it.
 
-Sweeping the ratio acceptance threshold over the pooled matches gives the ROC (see ``roc``).
+Sweeping the ratio acceptance threshold over the pooled matches gives the ROC (see ``roc``):
+TPR = accepted correct matches / correspondences, FPR = accepted wrong matches / wrong
+matches; and, as a second figure, the ranking ROC of the ratio among the matches made
+(positives = the correct matches).
 SURF is patented and missing from the PyPI OpenCV builds: :func:`feature_unavailable` says so
 and callers record it instead of failing.
 """
@@ -131,6 +135,9 @@ class Matches:
         descriptor_distance: (M,) float64 distance to the nearest target descriptor.
         pixel_distance: (M,) float64 distance between the two keypoints, pixels.
         correct: (M,) bool, ``pixel_distance < max_distance_px``.
+        has_correspondence: (M,) bool, the query keypoint has a ground-truth correspondence:
+            some target keypoint lies less than ``max_distance_px`` from it (whether or not
+            the descriptor matched it). ``correct`` implies ``has_correspondence``.
         n_query: Keypoints described in the query image.
         n_target: Keypoints described in the target image.
     """
@@ -139,11 +146,17 @@ class Matches:
     descriptor_distance: npt.NDArray[np.float64]
     pixel_distance: npt.NDArray[np.float64]
     correct: npt.NDArray[np.bool_]
+    has_correspondence: npt.NDArray[np.bool_]
     n_query: int
     n_target: int
 
     def __len__(self) -> int:
         return int(self.ratio.size)
+
+    @property
+    def n_correspondences(self) -> int:
+        """Query keypoints with a ground-truth correspondence (the positives of the ROC)."""
+        return int(self.has_correspondence.sum())
 
 
 def _empty_matches(n_query: int, n_target: int) -> Matches:
@@ -153,6 +166,7 @@ def _empty_matches(n_query: int, n_target: int) -> Matches:
         descriptor_distance=z.copy(),
         pixel_distance=z.copy(),
         correct=np.zeros(0, dtype=bool),
+        has_correspondence=np.zeros(0, dtype=bool),
         n_query=n_query,
         n_target=n_target,
     )
@@ -332,7 +346,8 @@ def match_features(
         max_distance_px: A match is correct when its keypoints are less than this apart.
 
     Returns:
-        One match per query keypoint (none when either set is empty).
+        One match per query keypoint (none when either set is empty), with its label
+        (``correct``) and whether the query keypoint has a correspondence at all.
 
     Raises:
         ValueError: For an unknown norm or descriptors of different widths.
@@ -365,11 +380,15 @@ def match_features(
         n += 1
     qi, ti, d1, ratio = qi[:n], ti[:n], d1[:n], ratio[:n]
     px = np.linalg.norm(query.xy[qi] - target.xy[ti], axis=1)
+    # distance from each matched query keypoint to its nearest target keypoint, any descriptor
+    gap = query.xy[qi, None, :] - target.xy[None, :, :]
+    nearest_px = np.sqrt((gap**2).sum(axis=2)).min(axis=1)
     return Matches(
         ratio=ratio,
         descriptor_distance=d1,
         pixel_distance=px,
         correct=px < max_distance_px,
+        has_correspondence=nearest_px < max_distance_px,
         n_query=nq,
         n_target=nt,
     )

@@ -48,7 +48,9 @@ def _save(fig: Any, path: pathlib.Path) -> None:
 def plot_roc(
     results: Mapping[str, FeatureResult], path: str | os.PathLike[str], *, title: str
 ) -> pathlib.Path:
-    """Plot ROC curves (TPR against FPR) of several methods in one PNG.
+    """Plot correspondence ROC curves (TPR against FPR) of several methods in one PNG.
+
+    Each curve ends at (1, recall): correspondences whose match is wrong are never accepted.
 
     Args:
         results: method name ("prediction", "no_prediction", or a run label) -> result.
@@ -65,7 +67,6 @@ def plot_roc(
 
     fig, ax = plt.subplots(figsize=(4.5, 4.5))
     try:
-        ax.plot([0, 1], [0, 1], color="0.7", lw=0.8, ls="--", label="chance")
         for method, res in results.items():
             if res.unavailable or not res.fpr:
                 continue
@@ -74,8 +75,8 @@ def plot_roc(
                     label=f"{name} (AUC {_f(res.auc)}, EER {_f(res.eer)})")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.01)
-        ax.set_xlabel("false positive rate")
-        ax.set_ylabel("true positive rate")
+        ax.set_xlabel("false positive rate (accepted wrong / wrong matches)")
+        ax.set_ylabel("true positive rate (accepted correct / correspondences)")
         ax.set_title(title, fontsize=10)
         ax.legend(loc="lower right", fontsize=7)
         fig.tight_layout()

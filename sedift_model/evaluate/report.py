@@ -43,7 +43,7 @@ __all__ = [
 
 REPORT_NAME = "report.json"
 TABLES_NAME = "tables.md"
-SCHEMA = 1
+SCHEMA = 2  # 2: AUC/EER over correspondences; the ranking AUC/EER of schema 1 kept beside
 DIRECTIONS: tuple[str, ...] = ("rgb2thermal", "thermal2rgb")
 _DIRECTION_TITLES = {"rgb2thermal": "RGB-Thermal", "thermal2rgb": "Thermal-RGB"}
 _FEATURE_TITLES = {"sift": "SIFT", "surf": "SURF", "orb": "ORB"}
@@ -59,25 +59,51 @@ class ReportError(SediftError, ValueError):
 class FeatureResult:
     """Matching result of one detector and one method over a split.
 
+    Two ROC curves are computed from the same pooled matches (docs/evaluation.md):
+
+    * the *correspondence ROC* (``auc``, ``eer``, ``fpr``/``tpr``; the tables' AUC/EER):
+      TPR = accepted correct matches / correspondences, FPR = accepted wrong matches / wrong
+      matches; it ends at (1, recall) and its area is at most the recall;
+    * the *ranking ROC* (``ranking_auc``, ``ranking_eer``): positives = the correct matches
+      only; it says how well Lowe's ratio orders correct before wrong matches, whatever their
+      number (0.5 = chance).
+
     Attributes:
-        auc: Area under the ROC curve (None: unavailable or no match).
-        eer: Equal error rate (None likewise).
+        auc: Area under the correspondence ROC (None: unavailable or no match).
+        eer: Equal error rate of the correspondence ROC (None likewise).
+        ranking_auc: Area under the ranking ROC (None likewise).
+        ranking_eer: Equal error rate of the ranking ROC (None likewise).
         n_matches: Matches pooled over the split (one per query keypoint).
-        n_correct: Of which correct (keypoints < max_distance_px apart).
+        n_correspondences: Query keypoints with a target keypoint < max_distance_px away.
+        n_correct: Matches that are correct (keypoints < max_distance_px apart).
         n_images: Image pairs matched.
         unavailable: Why the detector could not run here (e.g. SURF in PyPI OpenCV), or None.
-        fpr: ROC false positive rates (resampled, for plots), empty when unavailable.
-        tpr: ROC true positive rates at ``fpr``.
+        fpr: Correspondence ROC false positive rates (resampled, for plots), empty when
+            unavailable.
+        tpr: Correspondence ROC true positive rates at ``fpr``.
     """
 
     auc: float | None
     eer: float | None
+    ranking_auc: float | None = None
+    ranking_eer: float | None = None
     n_matches: int = 0
+    n_correspondences: int = 0
     n_correct: int = 0
     n_images: int = 0
     unavailable: str | None = None
     fpr: tuple[float, ...] = ()
     tpr: tuple[float, ...] = ()
+
+    @property
+    def recall(self) -> float | None:
+        """Correct matches / correspondences (None: no correspondence)."""
+        return self.n_correct / self.n_correspondences if self.n_correspondences else None
+
+    @property
+    def correct_share(self) -> float | None:
+        """Correct matches / matches (None: no match)."""
+        return self.n_correct / self.n_matches if self.n_matches else None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
@@ -101,11 +127,15 @@ class FeatureResult:
         *,
         auc: float,
         eer: float,
+        ranking_auc: float,
+        ranking_eer: float,
         n_matches: int,
+        n_correspondences: int,
         n_correct: int,
         n_images: int,
     ) -> FeatureResult:
-        """Build from a full ROC curve, storing it resampled for plotting."""
+        """Build from the full correspondence ROC curve (stored resampled, for plotting) and
+        the figures; NaN figures become None."""
         x = np.asarray(fpr, dtype=np.float64)
         y = np.asarray(tpr, dtype=np.float64)
         grid = np.linspace(0.0, 1.0, _ROC_POINTS)
@@ -116,14 +146,21 @@ class FeatureResult:
             ys = np.interp(grid, x[starts], np.maximum.reduceat(y, starts))
         grid, ys = np.r_[0.0, grid], np.r_[0.0, ys]  # the curve starts at (0, 0)
         return cls(
-            auc=None if not math.isfinite(auc) else float(auc),
-            eer=None if not math.isfinite(eer) else float(eer),
+            auc=_finite(auc),
+            eer=_finite(eer),
+            ranking_auc=_finite(ranking_auc),
+            ranking_eer=_finite(ranking_eer),
             n_matches=n_matches,
+            n_correspondences=n_correspondences,
             n_correct=n_correct,
             n_images=n_images,
             fpr=tuple(float(v) for v in grid),
             tpr=tuple(round(float(v), 6) for v in ys),
         )
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -196,7 +233,9 @@ class EvaluationReport:
             KeyError, ValueError, TypeError: On a malformed dict (see :func:`read_report`).
         """
         if d.get("schema") != SCHEMA:
-            raise ValueError(f"schema {d.get('schema')!r}, this version reads {SCHEMA}")
+            hint = " (an older sedift wrote it: re-run 'sedift evaluate')" if (
+                isinstance(d.get("schema"), int) and d["schema"] < SCHEMA) else ""
+            raise ValueError(f"schema {d.get('schema')!r}, this version reads {SCHEMA}{hint}")
         return cls(
             label=str(d["label"]),
             arch=str(d["arch"]),
@@ -412,8 +451,9 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                 body.append([first, label] + [cells[i] for cells in per_dir_cells])
                 first = ""
         out += [title, "", _md_table(header, body), ""]
-    # the counts behind the figures (matches pooled over the split)
-    header = ["Feature", "Network", "Direction", "Images", "Matches", "Correct", "Correct %"]
+    # the counts behind the figures (matches pooled over the split), and the ranking AUC
+    header = ["Feature", "Network", "Direction", "Images", "Matches", "Correspondences",
+              "Correct", "Recall %", "Correct %", "Ranking AUC", "Ranking EER"]
     body = []
     for f in feats:
         baseline_done: set[str] = set()  # one "no prediction" row per direction
@@ -428,13 +468,19 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                         if d in baseline_done:
                             continue
                         baseline_done.add(d)
-                    share = 100.0 * res.n_correct / res.n_matches if res.n_matches else None
                     body.append([_FEATURE_TITLES[f], name, _DIRECTION_TITLES[d],
-                                 str(res.n_images), str(res.n_matches), str(res.n_correct),
-                                 _fmt(share, 1)])
+                                 str(res.n_images), str(res.n_matches),
+                                 str(res.n_correspondences), str(res.n_correct),
+                                 _fmt(_percent(res.recall), 1),
+                                 _fmt(_percent(res.correct_share), 1),
+                                 _fmt(res.ranking_auc), _fmt(res.ranking_eer)])
     if body:
         out += ["Matches behind the figures", "", _md_table(header, body)]
     return "\n".join(out).rstrip() + "\n"
+
+
+def _percent(share: float | None) -> float | None:
+    return None if share is None else 100.0 * share
 
 
 def render_tables(reports: Sequence[EvaluationReport]) -> str:

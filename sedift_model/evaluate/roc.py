@@ -12,6 +12,12 @@ Tied scores form one point (they are accepted together). Degenerate sets follow 
 conventions, so a table never holds an undefined value for a non-empty set: with no negatives
 FPR is 0 at every threshold (nothing can be falsely accepted: AUC 1, EER 0); with no positives
 TPR is 0 (AUC 0, EER 1). An empty set gives NaN.
+
+*Positives the samples miss.* In feature matching a positive is a ground-truth
+correspondence, and some correspondences never appear among the scored samples (their
+nearest-neighbour match is wrong). ``roc_curve(..., n_positives=P)`` divides TPR by ``P``
+instead of by the positive labels, so the curve ends at (1, labels.sum() / P) (the recall
+when everything is accepted) and its area is at most that recall.
 """
 
 from __future__ import annotations
@@ -30,10 +36,11 @@ class RocCurve:
 
     Attributes:
         fpr: (K,) float64 false positive rates, non-decreasing, from 0 to 1.
-        tpr: (K,) float64 true positive rates, non-decreasing, from 0 to 1.
+        tpr: (K,) float64 true positive rates, non-decreasing, from 0 to 1 (to
+            ``recall`` when positives are missed, see ``n_positives`` of :func:`roc_curve`).
         thresholds: (K,) float64 acceptance thresholds (score <= threshold is accepted); the
             first is ``-inf`` (nothing accepted).
-        n_pos: Number of positive samples.
+        n_pos: Number of positives (``n_positives`` when given, else the positive labels).
         n_neg: Number of negative samples.
     """
 
@@ -42,6 +49,11 @@ class RocCurve:
     thresholds: npt.NDArray[np.float64]
     n_pos: int
     n_neg: int
+
+    @property
+    def recall(self) -> float:
+        """TPR when everything is accepted: 1 unless positives are missed (NaN: none)."""
+        return float(self.tpr[-1]) if self.n_pos else float("nan")
 
     @property
     def auc(self) -> float:
@@ -58,18 +70,24 @@ class RocCurve:
         return eer(self.fpr, self.tpr)
 
 
-def roc_curve(scores: npt.ArrayLike, labels: npt.ArrayLike) -> RocCurve:
+def roc_curve(
+    scores: npt.ArrayLike, labels: npt.ArrayLike, *, n_positives: int | None = None
+) -> RocCurve:
     """The ROC curve of scores (lower = accepted first) against boolean labels.
 
     Args:
         scores: (N,) finite floats; a sample is accepted at threshold t when score <= t.
         labels: (N,) bools, True for a positive (a correct match).
+        n_positives: All positives, when more exist than the positive labels (positives that
+            no sample stands for are never accepted); None = the positive labels.
 
     Returns:
-        The curve from (0, 0) (threshold -inf) to (1, 1) (threshold = the largest score).
+        The curve from (0, 0) (threshold -inf) to (1, 1) (threshold = the largest score), or
+        to (1, labels.sum() / n_positives) when ``n_positives`` is given.
 
     Raises:
-        ValueError: If the shapes differ, are not 1-D, or a score is not finite.
+        ValueError: If the shapes differ, are not 1-D, a score is not finite, or
+            ``n_positives`` is smaller than the positive labels.
     """
     s = np.asarray(scores, dtype=np.float64)
     y = np.asarray(labels, dtype=bool)
@@ -77,8 +95,11 @@ def roc_curve(scores: npt.ArrayLike, labels: npt.ArrayLike) -> RocCurve:
         raise ValueError(f"scores and labels must be 1-D of one length, got {s.shape}, {y.shape}")
     if not np.all(np.isfinite(s)):
         raise ValueError("scores must be finite")
-    n_pos = int(y.sum())
-    n_neg = int(y.size - n_pos)
+    n_labelled = int(y.sum())
+    n_neg = int(y.size - n_labelled)
+    if n_positives is not None and n_positives < n_labelled:
+        raise ValueError(f"n_positives={n_positives} is less than the {n_labelled} positive labels")
+    n_pos = n_labelled if n_positives is None else int(n_positives)
     order = np.argsort(s, kind="stable")
     s, y = s[order], y[order]
     # the last index of each group of tied scores: one point per distinct threshold
@@ -91,8 +112,11 @@ def roc_curve(scores: npt.ArrayLike, labels: npt.ArrayLike) -> RocCurve:
     tpr = np.r_[0.0, tpr]
     fpr = np.r_[0.0, fpr]
     thresholds = np.r_[-np.inf, thresholds]
-    if fpr[-1] < 1.0 or tpr[-1] < 1.0:  # a degenerate set: close the curve at (1, 1)
-        tpr = np.r_[tpr, 1.0]
+    # close the curve where accepting everything leads: (1, 1), or (1, recall) when positives
+    # are missed (a degenerate set, no negatives or no positives, ends short of it)
+    end_tpr = 1.0 if n_positives is None else (n_labelled / n_pos if n_pos else 0.0)
+    if fpr[-1] < 1.0 or tpr[-1] < end_tpr:
+        tpr = np.r_[tpr, end_tpr]
         fpr = np.r_[fpr, 1.0]
         thresholds = np.r_[thresholds, np.inf]
     return RocCurve(fpr=fpr, tpr=tpr, thresholds=thresholds, n_pos=n_pos, n_neg=n_neg)
@@ -134,8 +158,9 @@ def eer(fpr: npt.ArrayLike, tpr: npt.ArrayLike) -> float:
     on the segment where FPR - (1 - TPR) changes sign.
 
     Args:
-        fpr: (K,) non-decreasing false positive rates, from 0.
-        tpr: (K,) non-decreasing true positive rates, to 1.
+        fpr: (K,) non-decreasing false positive rates, from 0 to 1.
+        tpr: (K,) non-decreasing true positive rates, from 0 (to 1, or less when positives
+            are missed).
 
     Returns:
         The rate at the crossing, in [0, 1].

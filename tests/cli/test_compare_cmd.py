@@ -77,6 +77,8 @@ def test_compare_bad_report_fails_cleanly(tmp_path: pathlib.Path) -> None:
     result = CliRunner().invoke(cli, ["compare", str(bad)])
     assert result.exit_code != 0 and "not an evaluation report" in result.output
     assert "Traceback" not in result.output
+    # a schema-1 report (ranking AUC as AUC) is refused with what to do
+    assert "re-run 'sedift evaluate'" in result.output.replace("\n", " ")
     bad.write_text("{not json")
     result = CliRunner().invoke(cli, ["compare", str(bad)])
     assert result.exit_code != 0 and "not valid JSON" in result.output

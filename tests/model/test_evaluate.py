@@ -57,6 +57,14 @@ def test_core_identical_prediction_beats_noise_baseline() -> None:
         assert pred.eer is not None and pred.eer < 0.05
         assert pred.n_correct > 0.9 * pred.n_matches
         assert base.n_correct < 0.1 * base.n_matches
+        # the counts behind both curves: correct matches are correspondences found
+        for r in (pred, base):
+            assert r.n_correct <= r.n_correspondences <= r.n_matches
+        assert pred.ranking_auc is not None and pred.ranking_auc > 0.95
+        assert base.recall is not None and base.recall < 0.3
+        # the correspondence ROC ends at the recall: its area cannot exceed it
+        assert base.auc is not None and base.auc <= base.recall + 1e-9
+        assert base.tpr[-1] == pytest.approx(base.recall, abs=1e-6)
 
 
 def test_core_l1_in_units_and_celsius() -> None:

@@ -54,6 +54,22 @@ def test_five_pixel_rule_on_constructed_keypoints() -> None:
     assert m7.correct.tolist() == [True, True, True, True]
 
 
+def test_correspondence_is_any_target_keypoint_within_the_radius() -> None:
+    # query 0: its descriptor matches a far target (wrong), but target 1 lies 3 px away: a
+    # correspondence the matcher missed; query 1: matched correctly; query 2: no target near
+    q = _fs([[50.0, 50.0], [100.0, 50.0], [200.0, 200.0]], [[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    t = _fs([[150.0, 150.0], [53.0, 50.0], [100.0, 51.0], [20.0, 20.0]],
+            [[1, 0, 0], [0, 0, 0.5], [0, 1, 0], [0, 0, 0.2]])
+    m = match_features(q, t, norm="l2")
+    assert m.correct.tolist() == [False, True, False]
+    assert m.has_correspondence.tolist() == [True, True, False]
+    assert m.n_correspondences == 2
+    # the radius applies to correspondences as to correct matches (strictly less than)
+    m3 = match_features(q, t, norm="l2", max_distance_px=3.0)
+    assert m3.has_correspondence.tolist() == [False, True, False]
+    assert m3.correct.tolist() == [False, True, False]
+
+
 def test_ratio_is_nearest_over_second_nearest() -> None:
     q = _fs([[0.0, 0.0]], [[0.0, 0.0]])
     t = _fs([[1.0, 0.0], [100.0, 0.0]], [[3.0, 0.0], [0.0, 4.0]])
@@ -83,17 +99,23 @@ def test_empty_sets_give_no_matches() -> None:
 
 @pytest.mark.parametrize("feature", ["sift", "orb"])
 def test_identical_prediction_gives_auc_near_one(feature: str) -> None:
-    scores, labels = [], []
+    scores, labels, corr = [], [], []
     for seed in range(3):
         img = scene(seed)
         m = match_images(img, img.copy(), feature=feature)  # type: ignore[arg-type]
         assert m.n_query >= 50, m.n_query
         scores.append(m.ratio)
         labels.append(m.correct)
+        corr.append(m.n_correspondences)
     curve = roc_curve(np.concatenate(scores), np.concatenate(labels))
     assert curve.n_pos > 0.9 * (curve.n_pos + curve.n_neg)
     assert curve.auc > 0.95
     assert curve.eer < 0.05
+    # the correspondence ROC (the tables' AUC/EER): every correspondence is matched correctly
+    full = roc_curve(np.concatenate(scores), np.concatenate(labels), n_positives=sum(corr))
+    assert full.recall > 0.9
+    assert full.auc > 0.9
+    assert full.eer < 0.1
 
 
 @pytest.mark.parametrize("feature", ["sift", "orb"])
@@ -114,6 +136,37 @@ def test_noise_prediction_gives_auc_near_chance(feature: str) -> None:
     assert curve.n_pos >= 100 and curve.n_neg >= 100, (curve.n_pos, curve.n_neg)
     assert abs(curve.auc - 0.5) < 0.1, curve.auc
     assert abs(curve.eer - 0.5) < 0.1, curve.eer
+
+
+@pytest.mark.parametrize("feature", ["sift", "orb"])
+def test_noise_prediction_gives_correspondence_auc_near_its_chance_level(feature: str) -> None:
+    # Random matching: a query keypoint with k target keypoints within the radius, among n
+    # target keypoints, is matched correctly with probability k / n; with a ratio that does
+    # not rank correct before wrong matches, the correspondence ROC is the straight line from
+    # (0, 0) to (1, recall), so chance is half the expected recall: 0.5 * sum(k / n) / P.
+    from sedift_model.evaluate.matching import detect_features
+
+    rng = np.random.default_rng(11)
+    scores, labels = [], []
+    n_pos, expected_correct = 0, 0.0
+    radius = 24.0
+    for seed in range(20):
+        noise = cv2.GaussianBlur(rng.integers(0, 256, (96, 128)).astype(np.uint8), (0, 0), 1.5)
+        noise = cv2.normalize(noise, None, 0, 255, cv2.NORM_MINMAX)
+        q = detect_features(noise, feature)  # type: ignore[arg-type]
+        t = detect_features(scene(seed, (96, 128)), feature)  # type: ignore[arg-type]
+        m = match_features(q, t, norm="hamming" if feature == "orb" else "l2",
+                           max_distance_px=radius)
+        near = np.linalg.norm(q.xy[:, None] - t.xy[None], axis=2) < radius  # (Nq, Nt)
+        n_pos += m.n_correspondences
+        expected_correct += float(near.sum() / len(t.xy))
+        scores.append(m.ratio)
+        labels.append(m.correct)
+    chance = 0.5 * expected_correct / n_pos
+    curve = roc_curve(np.concatenate(scores), np.concatenate(labels), n_positives=n_pos)
+    assert 0.02 < chance < 0.3, chance
+    assert abs(curve.auc - chance) < 0.35 * chance, (curve.auc, chance)
+    assert abs(curve.recall - 2 * chance) < 0.35 * 2 * chance, (curve.recall, chance)
 
 
 def test_shifted_prediction_has_no_correct_matches() -> None:

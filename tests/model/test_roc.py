@@ -82,3 +82,39 @@ def test_bad_scores_raise() -> None:
         roc_curve([0.1, np.nan], [True, False])
     with pytest.raises(ValueError, match="one length"):
         roc_curve([0.1, 0.2], [True])
+
+
+def test_correspondence_roc_of_a_hand_made_set() -> None:
+    # 4 correspondences, 2 found by correct matches (0.1, 0.3), 2 wrong matches (0.2, 0.4):
+    # points (0, 0), (0, 1/4), (1/2, 1/4), (1/2, 1/2), (1, 1/2)
+    curve = roc_curve([0.3, 0.2, 0.1, 0.4], [True, False, True, False], n_positives=4)
+    np.testing.assert_allclose(curve.fpr, [0, 0, 0.5, 0.5, 1])
+    np.testing.assert_allclose(curve.tpr, [0, 0.25, 0.25, 0.5, 0.5])
+    assert curve.recall == pytest.approx(0.5)
+    assert curve.auc == pytest.approx(0.5 * 0.25 + 0.5 * 0.5)
+    assert curve.eer == pytest.approx(0.5)  # FPR = 1 - TPR at (1/2, 1/2)
+    # n_positives = the positive labels: the ranking ROC
+    same = roc_curve([0.3, 0.2, 0.1, 0.4], [True, False, True, False], n_positives=2)
+    plain = roc_curve([0.3, 0.2, 0.1, 0.4], [True, False, True, False])
+    np.testing.assert_allclose(same.tpr, plain.tpr)
+    assert same.auc == pytest.approx(plain.auc) == pytest.approx(0.75)
+
+
+def test_correspondence_roc_degenerate_sets() -> None:
+    # no wrong match: TPR rises at FPR 0 to the recall, then runs flat to FPR 1
+    only_pos = roc_curve([0.1, 0.2], [True, True], n_positives=4)
+    assert only_pos.auc == pytest.approx(0.5)
+    assert only_pos.eer == pytest.approx(0.5)
+    every = roc_curve([0.1, 0.2], [True, True], n_positives=2)
+    assert every.auc == pytest.approx(1.0) and every.eer == pytest.approx(0.0)
+    # no correspondence found (or none at all): AUC 0, EER 1
+    none_found = roc_curve([0.1, 0.2], [False, False], n_positives=3)
+    assert none_found.auc == pytest.approx(0.0) and none_found.eer == pytest.approx(1.0)
+    no_corr = roc_curve([0.1, 0.2], [False, False], n_positives=0)
+    assert no_corr.auc == pytest.approx(0.0) and no_corr.eer == pytest.approx(1.0)
+    assert np.isnan(no_corr.recall)
+
+
+def test_correspondence_roc_rejects_fewer_positives_than_labels() -> None:
+    with pytest.raises(ValueError, match="n_positives"):
+        roc_curve([0.1, 0.2], [True, True], n_positives=1)
