@@ -65,20 +65,21 @@ def plot_roc(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    fig, ax = plt.subplots(figsize=(5.2, 5.0))
     try:
         for method, res in results.items():
             if res.unavailable or not res.fpr:
                 continue
             name = _METHOD_TITLES.get(method, method)
             ax.plot(res.fpr, res.tpr, lw=1.5,
-                    label=f"{name} (AUC {_f(res.auc)}, EER {_f(res.eer)})")
+                    label=f"{name} (AUC {_f(res.auc)}, EER {_f(res.eer)}, "
+                    f"recall {_f(res.recall)}; ranking AUC {_f(res.ranking_auc)})")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.01)
         ax.set_xlabel("false positive rate (accepted wrong / wrong matches)")
         ax.set_ylabel("true positive rate (accepted correct / correspondences)")
         ax.set_title(title, fontsize=10)
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(loc="best", fontsize=6.5)
         fig.tight_layout()
         out = pathlib.Path(path)
         _save(fig, out)
