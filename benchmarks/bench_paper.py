@@ -264,12 +264,11 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
         base = aug.matching[f]["no_prediction"]
         r, a = reg.matching[f]["prediction"], aug.matching[f]["prediction"]
         fig[f] = {m: tuple(getattr(x, m) for x in (base, r, a)) for m in _MEASURES}
-        for m, title in (("auc", "AUC"), ("eer", "EER"), ("ranking_auc", "ranking AUC"),
-                         ("recall", "recall")):
+        for m in ("auc", "eer", "ranking_auc", "recall"):
             b_v, a_v = fig[f][m][0], fig[f][m][2]
             held = a_v is not None and b_v is not None and (a_v < b_v if m == "eer" else a_v > b_v)
-            claims[f"{f.upper()} {title}: augmented {'<' if m == 'eer' else '>'} no prediction"] = (
-                held)
+            op = "<" if m == "eer" else ">"
+            claims[f"{f.upper()} {_TITLES[m]}: augmented {op} no prediction"] = held
     return {"markdown": cmp.markdown, "figures": fig, "claims": claims, "times": times,
             "ceiling": ceiling}
 

@@ -379,10 +379,11 @@ def match_features(
             ratio[n] = best.distance / pair[1].distance
         n += 1
     qi, ti, d1, ratio = qi[:n], ti[:n], d1[:n], ratio[:n]
-    px = np.linalg.norm(query.xy[qi] - target.xy[ti], axis=1)
-    # distance from each matched query keypoint to its nearest target keypoint, any descriptor
-    gap = query.xy[qi, None, :] - target.xy[None, :, :]
-    nearest_px = np.sqrt((gap**2).sum(axis=2)).min(axis=1)
+    # (n, nt) pixel distances from each matched query keypoint to every target keypoint: the
+    # matched one's gives the label, the nearest one's the correspondence
+    dist_px = np.linalg.norm(query.xy[qi, None, :] - target.xy[None, :, :], axis=2)
+    px = dist_px[np.arange(n), ti]
+    nearest_px = dist_px.min(axis=1)
     return Matches(
         ratio=ratio,
         descriptor_distance=d1,

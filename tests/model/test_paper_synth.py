@@ -24,7 +24,7 @@ def test_synth_session_augmented_beats_regular_and_prediction_beats_no_predictio
 
     The ranking AUC (how well Lowe's ratio orders the matches made, whatever their number) is
     checked for SIFT only: for ORB it is near chance for the prediction and the baseline alike
-    (docs/evaluation.md, "Two ROC curves"). The test pins 2 torch threads (the benchmark's
+    (docs/evaluation.md, "why two ROC curves"). The test pins 2 torch threads (the benchmark's
     setting), so that it checks one reproducible run.
     """
     torch = pytest.importorskip("torch")
