@@ -13,7 +13,15 @@ import click
 
 from sedift_cli._types import NumberTuple
 
-__all__ = ["DEFAULT_POSITION", "DEFAULT_TZ", "DEVICE", "NO_PROGRESS", "WEATHER_STORE", "options"]
+__all__ = [
+    "DEFAULT_POSITION",
+    "DEFAULT_TZ",
+    "DEVICE",
+    "NO_PROGRESS",
+    "WEATHER_STORE",
+    "no_progress_option",
+    "options",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -53,12 +61,26 @@ DEVICE = click.option(
     help="Torch device: auto (CUDA if available), cpu, cuda or cuda:N.",
 )
 
-#: ``--no-progress``: never draw progress bars (they are drawn only when stderr is a terminal).
-NO_PROGRESS = click.option(
-    "--no-progress",
-    is_flag=True,
-    help="No progress bars (they are drawn only when stderr is a terminal anyway).",
-)
+def _progress_value(ctx: click.Context, param: click.Parameter, off: bool) -> bool | None:
+    """The flag -> the library's ``progress``: False (never), else None (on a terminal only)."""
+    return False if off else None
+
+
+def no_progress_option(*names: str, help: str = "") -> Callable[[F], F]:
+    """``--no-progress`` (and any alias in ``names``) -> the parameter ``progress``.
+
+    The command gets ``progress: bool | None``, False with the flag and None without it, which
+    it hands to the library as is: bars only when stderr is a terminal (see
+    :mod:`sedift_data.progress`), none with the flag.
+    """
+    text = help or "No progress bars (they are drawn only when stderr is a terminal anyway)."
+    return click.option(
+        "--no-progress", *names, "progress", is_flag=True, callback=_progress_value, help=text
+    )
+
+
+#: ``--no-progress`` -> ``progress`` (False, or None: bars only when stderr is a terminal).
+NO_PROGRESS = no_progress_option()
 
 
 def options(*decorators: Callable[[F], F]) -> Callable[[F], F]:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Literal
 
 import click
 
-from sedift_cli._options import DEFAULT_POSITION, DEFAULT_TZ, WEATHER_STORE
+from sedift_cli._options import DEFAULT_POSITION, DEFAULT_TZ, WEATHER_STORE, no_progress_option
 from sedift_cli._types import NumberTuple
 from sedift_data import MIN_DEPTH_M
 
@@ -122,11 +122,9 @@ _EXIT_HELP = (
     is_flag=True,
     help="Keep captures whose weather history has long gaps (NaN there) instead of rejecting.",
 )
-@click.option(
-    "--no-progress",
-    is_flag=True,
+@no_progress_option(
     help="No progress bars (drawn only when stderr is a terminal anyway); without bars, each "
-    "finished shard is logged on one line.",
+    "finished shard is logged on one line."
 )
 def build_dataset(
     capture_dirs: tuple[str, ...],
@@ -148,7 +146,7 @@ def build_dataset(
     default_tz: str | None,
     store: pathlib.Path | None,
     allow_gaps: bool,
-    no_progress: bool,
+    progress: bool | None,
 ) -> None:
     """Register captures to 480x640 and write HDF5 shards, manifest.json and rejects.csv.
 
@@ -183,18 +181,18 @@ def build_dataset(
         )
     except ValueError as err:
         raise click.UsageError(str(err)) from None
-    if no_progress or not sys.stderr.isatty():
+    if progress is False or not sys.stderr.isatty():
         # no bars (a log file, or asked): one line per finished shard instead
         logging.getLogger("sedift_data.assemble").setLevel(
             min(logging.INFO, logging.getLogger().getEffectiveLevel())
         )
-    summary = run_build(config, progress=not no_progress)
+    summary = run_build(config, progress=progress)
     _print_summary(summary)
     sys.exit(summary.exit_status)
 
 
 def _print_summary(summary: BuildSummary) -> None:
-    from sedift_data.assemble.rejects import REASONS
+    from sedift_data import REJECT_REASONS
 
     categories = sorted({c for per in summary.counts.values() for c in per})
     header = ["split", *categories, "total"]
@@ -222,7 +220,7 @@ def _print_summary(summary: BuildSummary) -> None:
     if summary.rejects:
         click.echo(f"rejected: {len(summary.rejects)} (see {summary.out / 'rejects.csv'})")
         for reason, n in summary.reject_counts.items():
-            click.echo(f"  {reason:<20} {n:>5}  {REASONS.get(reason, '')}")
+            click.echo(f"  {reason:<20} {n:>5}  {REJECT_REASONS.get(reason, '')}")
     else:
         click.echo("rejected: none")
     if summary.manifest is not None:

@@ -7,6 +7,7 @@ from typing import Literal
 
 import click
 
+from sedift_cli._options import NO_PROGRESS
 from sedift_cli._types import NumberTuple
 from sedift_data import MIN_DEPTH_M
 
@@ -153,6 +154,7 @@ from sedift_data import MIN_DEPTH_M
     show_default=True,
     help="--from-pip: assumed baseline (the PiP record holds none), mm.",
 )
+@NO_PROGRESS
 def calibrate(
     inputs: tuple[pathlib.Path, ...],
     board_kind: Literal["chessboard", "circles", "acircles", "charuco"],  # click.Choice
@@ -178,6 +180,7 @@ def calibrate(
     from_pip: bool,
     thermal_fov_deg: float | None,
     pip_baseline_mm: float,
+    progress: bool | None,
 ) -> None:
     """Calibrate the RGB-thermal rig from board captures in INPUTS (one folder).
 
@@ -197,8 +200,7 @@ def calibrate(
     if from_format is not None:
         if len(inputs) != 1:
             raise click.UsageError(f"--from {from_format} needs exactly one file (or ROS folder)")
-        from sedift_data.rig import write_rig
-        from sedift_data.rig_formats import import_rig
+        from sedift_data import import_rig, write_rig
 
         imported = import_rig(from_format, inputs[0])  # type: ignore[arg-type]
         write_rig(imported, out)
@@ -230,8 +232,13 @@ def calibrate(
         return
     if len(inputs) != 1:
         raise click.UsageError("give exactly one board folder (or --from-pip with FLIR files)")
-    from sedift_data import BoardSpec, CalibrationConfig, run_calibration
-    from sedift_data.calibration.report import format_summary
+    from sedift_data import (
+        BoardSpec,
+        CalibrationConfig,
+        format_calibration_summary,
+        run_calibration,
+        tqdm_disable,
+    )
 
     try:
         board = BoardSpec(
@@ -262,19 +269,20 @@ def calibrate(
         raise click.BadParameter(str(err)) from err
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc="detecting boards", unit="view", leave=False, disable=None)
+    bar = tqdm(total=None, desc="detecting boards", unit="view", leave=False,
+               disable=tqdm_disable(progress))
 
-    def progress(done: int, total: int, name: str) -> None:
+    def on_view(done: int, total: int, name: str) -> None:
         bar.total = total
         bar.update(done - bar.n)
 
     try:
         result = run_calibration(
-            inputs[0], config, out=out, report_dir=report_dir, progress=progress
+            inputs[0], config, out=out, report_dir=report_dir, on_view=on_view
         )
     finally:
         bar.close()
-    click.echo(format_summary(result))
+    click.echo(format_calibration_summary(result))
     click.echo(
         f"{'wrote':<22}  {out}" + ("" if result.rig is not None else " (camera file: one modality)")
     )

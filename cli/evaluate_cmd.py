@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, cast
 
 import click
 
-from sedift_cli._options import DEVICE
+from sedift_cli._options import DEVICE, NO_PROGRESS
 from sedift_cli._types import NumberTuple
 from sedift_cli.compare_cmd import parse_features
 
@@ -104,6 +104,7 @@ if TYPE_CHECKING:
 @DEVICE
 @click.option("--label", default=None,
               help="Row title in the tables [default: from the checkpoint, e.g. 'Augmented, L1'].")
+@NO_PROGRESS
 def evaluate(
     checkpoint: pathlib.Path,
     data: pathlib.Path,
@@ -123,6 +124,7 @@ def evaluate(
     batch_size: int,
     device: str,
     label: str | None,
+    progress: bool | None,
 ) -> None:
     """Evaluate the network in CHECKPOINT on the DATA split, as the paper does.
 
@@ -162,11 +164,10 @@ def evaluate(
             batch_size=batch_size,
             device=device,
             label=label,
-            progress=True,
         )
     except ValueError as err:
         raise click.UsageError(str(err)) from err
-    report = run_evaluation(config)
+    report = run_evaluation(config, progress=progress)
     click.echo(
         f"{report.label}, {report.direction}: {report.n_images} images of split "
         f"'{report.split}' in {report.elapsed_s:.1f} s\n"

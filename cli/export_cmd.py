@@ -16,12 +16,12 @@ from sedift_cli._options import NO_PROGRESS
               "'import-aligned --profile folders'; pix2pix: <split>/NAME.png with A = RGB "
               "left and B = thermal (8-bit gray) right.")
 @NO_PROGRESS
-def export(data: str, out: str, fmt: str, no_progress: bool) -> None:
+def export(data: str, out: str, fmt: str, progress: bool | None) -> None:
     """Write the pairs of dataset DATA as image folders under OUT, one folder per split."""
-    from sedift_data.aligned import export_dataset
+    from sedift_data import export_dataset
 
     summary = export_dataset(data, format=fmt, out=out,  # type: ignore[arg-type]
-                             progress=not no_progress)
+                             progress=progress)
     per = ", ".join(f"{s} {n}" for s, n in summary.counts.items())
     click.echo(f"exported {summary.total} pairs ({per}; thermal {summary.thermal_unit}) as "
                f"{summary.format} to {summary.out}")

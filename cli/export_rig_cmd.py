@@ -32,8 +32,8 @@ def export_rig(rig: str, fmt: str, drop_k3: bool, out: pathlib.Path) -> None:
 
     Example: sedift-data export-rig calib/my-rig.json --format ros ros_calib/
     """
-    from sedift_data.rig import read_rig
-    from sedift_data.rig_formats import export_rig as export
+    from sedift_data import export_rig as export
+    from sedift_data import read_rig
 
     paths = export(read_rig(rig), fmt, out, drop_k3=drop_k3)  # type: ignore[arg-type]
     for p in paths:

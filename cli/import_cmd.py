@@ -11,7 +11,7 @@ from sedift_cli._options import NO_PROGRESS
 from sedift_cli._types import NumberTuple
 
 if TYPE_CHECKING:
-    from sedift_data.aligned import ImportSummary
+    from sedift_data import ImportSummary
 
 _PROFILES = ("llvip", "kaist", "flir-aligned", "msrs", "m3fd", "roadscene", "vifb", "folders",
              "pix2pix")
@@ -131,7 +131,7 @@ def import_aligned(
     resize: str, crop_border_px: int, homography: str | None, on_size_mismatch: str,
     thermal_unit: str, counts_to_celsius: tuple[float, float] | None, gray_tolerance: int,
     shard_size: int, workers: int, scheduler: str | None, dataset_name: str | None,
-    check: bool, no_progress: bool,
+    check: bool, progress: bool | None,
 ) -> None:
     """Import a pre-aligned RGB-thermal dataset into HDF5 shards, manifest.json, rejects.csv.
 
@@ -139,8 +139,8 @@ def import_aligned(
     counts), never converted to invented temperatures. Killed imports resume: rerun the same
     command. Example: sedift-data import-aligned LLVIP/ --profile llvip --out data/llvip
     """
-    from sedift_data.aligned import Geometry, ImportConfig, read_homography
-    from sedift_data.aligned import import_aligned as run_import
+    from sedift_data import Geometry, ImportConfig, read_homography
+    from sedift_data import import_aligned as run_import
 
     try:
         config = ImportConfig(
@@ -163,13 +163,13 @@ def import_aligned(
         )
     except ValueError as err:
         raise click.UsageError(str(err)) from None
-    summary = run_import(config, progress=not no_progress, check=check)
+    summary = run_import(config, progress=progress, check=check)
     _print_summary(summary)
     sys.exit(summary.exit_status)
 
 
 def _print_summary(summary: ImportSummary) -> None:
-    from sedift_data.assemble.rejects import REASONS
+    from sedift_data import REJECT_REASONS
 
     verb = "would import" if summary.checked else "imported"
     click.echo(f"dataset: {summary.out}  ({summary.pairs_found} pairs found; thermal "
@@ -195,7 +195,7 @@ def _print_summary(summary: ImportSummary) -> None:
         where = "" if summary.checked else f" (see {summary.out / 'rejects.csv'})"
         click.echo(f"rejected: {len(summary.rejects)}{where}")
         for reason, n in summary.reject_counts.items():
-            click.echo(f"  {reason:<22} {n:>5}  {REASONS.get(reason, '')}")
+            click.echo(f"  {reason:<22} {n:>5}  {REJECT_REASONS.get(reason, '')}")
     else:
         click.echo("rejected: none")
     if summary.checked:

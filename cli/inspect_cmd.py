@@ -21,7 +21,7 @@ def _describe(path: pathlib.Path) -> _Summary:
         from sedift_data import describe_path
 
         return describe_path(path)
-    from sedift_data.capture import describe_capture
+    from sedift_data import describe_capture
 
     return describe_capture(path)
 

@@ -8,6 +8,7 @@ from typing import Literal
 
 import click
 
+from sedift_cli._options import no_progress_option
 from sedift_cli._types import NumberTuple
 
 
@@ -70,7 +71,9 @@ from sedift_cli._types import NumberTuple
     type=click.IntRange(min=0),
     help="Worker processes (0 = one per CPU core).",
 )
-@click.option("--quiet", is_flag=True, help="No progress bar.")
+@no_progress_option(
+    "--quiet", help="No progress bar (drawn only when stderr is a terminal anyway)."
+)
 def synth(
     out: pathlib.Path,
     captures: int,
@@ -81,7 +84,7 @@ def synth(
     site: tuple[float, float],
     layout: Literal["flir", "paired"],  # click.Choice guarantees it
     workers: int,
-    quiet: bool,
+    progress: bool | None,
 ) -> None:
     """Write a synthetic FLIR One Pro session with known truth into OUT.
 
@@ -109,7 +112,7 @@ def synth(
         )
     except ValueError as err:
         raise click.UsageError(str(err)) from None
-    result = synth_session(out, config, progress=not quiet)
+    result = synth_session(out, config, progress=progress)
     cats = ", ".join(f"{n} {c}" for c, n in result.by_category.items())
     click.echo(f"wrote     {result.out_dir} ({result.layout} layout) in {result.elapsed_s:.1f} s")
     click.echo(f"captures  {result.n_captures} ({cats})")

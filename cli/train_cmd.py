@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from sedift_cli._options import DEVICE
+from sedift_cli._options import DEVICE, NO_PROGRESS
 from sedift_cli._types import NumberTuple
 
 
@@ -191,7 +191,8 @@ from sedift_cli._types import NumberTuple
     help="Split to validate and early-stop on (train is used when it is empty).",
 )
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last.pt.")
-@click.option("--quiet", is_flag=True, help="No progress bar or per-epoch lines.")
+@NO_PROGRESS
+@click.option("--quiet", is_flag=True, help="No progress bar and no per-epoch lines.")
 def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
     """Train the Se-DIFT network on DATA (a folder from `sedift-data build-dataset`).
 
@@ -207,6 +208,9 @@ def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
     from sedift_model.train import train as run_training
 
     quiet = options.pop("quiet")
+    progress = options.pop("progress")  # False (--no-progress), or None: on a terminal only
+    if quiet:
+        progress = False
     augment = not options.pop("no_augment")
     if options.get("threads") == 0:  # torch's own default is the host's core count
         from sedift_data import available_cpus
@@ -238,7 +242,7 @@ def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
             f"val L1 {row['val_l1']:.4f}{in_units}{sift}{mark}"
         )
 
-    result = run_training(config, progress=not quiet, on_epoch=on_epoch)
+    result = run_training(config, progress=progress, on_epoch=on_epoch)
     if result.best_val_l1 is None or not math.isfinite(result.best_val_l1):
         best = "no validation result"
     else:

@@ -6,6 +6,8 @@ import pathlib
 
 import click
 
+from sedift_cli._options import NO_PROGRESS
+
 
 @click.command()
 @click.argument("data", type=click.Path(path_type=pathlib.Path, file_okay=False))
@@ -15,7 +17,8 @@ import click
     help="Skip the SHA-256 of every shard (reads every byte); sizes, counts and schema are "
     "still checked.",
 )
-def verify(data: pathlib.Path, no_checksums: bool) -> None:
+@NO_PROGRESS
+def verify(data: pathlib.Path, no_checksums: bool, progress: bool | None) -> None:
     """Check the dataset folder DATA against its manifest.json.
 
     Checks the schema version, the sample counts, the sizes and SHA-256 checksums of every
@@ -24,7 +27,7 @@ def verify(data: pathlib.Path, no_checksums: bool) -> None:
     """
     from sedift_data import verify_dataset
 
-    report = verify_dataset(data, checksums=not no_checksums, show_progress=True)
+    report = verify_dataset(data, checksums=not no_checksums, progress=progress)
     click.echo(report.to_text())
     if not report.ok:
         raise click.exceptions.Exit(1)

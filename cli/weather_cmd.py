@@ -93,14 +93,14 @@ def weather() -> None:
 def history(lat: float, lon: float, time_text: str, as_json: bool, default_tz: str | None,
             **opts: Any) -> None:
     """Print the 72 hourly temperatures before one capture."""
-    from sedift_data import WeatherClient, resolve_capture_time
+    from sedift_data import Position, WeatherClient, resolve_capture_time
 
     try:
         t = datetime.fromisoformat(time_text)
     except ValueError as err:
         raise click.BadParameter(f"{time_text!r} is not ISO 8601", param_hint="--time") from err
     aware = t if t.tzinfo is not None else None
-    time_utc, source = resolve_capture_time(aware, None if aware else t, (lat, lon),
+    time_utc, source = resolve_capture_time(aware, None if aware else t, Position(lat, lon),
                                             default_tz=default_tz)
     config = _config(opts)
     with WeatherClient(config) as client:
@@ -126,7 +126,7 @@ def history(lat: float, lon: float, time_text: str, as_json: bool, default_tz: s
 @NO_PROGRESS
 @_common
 def prefetch(capture_dirs: tuple[Path, ...], default_position: tuple[float, float] | None,
-             default_tz: str | None, no_progress: bool, **opts: Any) -> None:
+             default_tz: str | None, progress: bool | None, **opts: Any) -> None:
     """Fetch into the store the weather of every capture under CAPTURE_DIRS.
 
     One request per grid cell and time span; what the store already holds is not asked again.
@@ -142,7 +142,7 @@ def prefetch(capture_dirs: tuple[Path, ...], default_position: tuple[float, floa
             raise click.BadParameter(str(err), param_hint="--default-tz") from None
     result = prefetch_capture_dirs(list(capture_dirs), _config(opts),
                                    default_position=default_position, default_tz=default_tz,
-                                   progress=not no_progress)
+                                   progress=progress)
     s = result.stats
     click.echo(f"captures: {result.captures}  with time and position: {result.queries}  "
                f"skipped: {len(result.skipped)}")
@@ -203,9 +203,7 @@ def export(out: Path, **opts: Any) -> None:
 @WEATHER_STORE
 def status(store: Path | None) -> None:
     """Show what the store holds: per provider, model and cell, the hours and their state."""
-    from sedift_data.weather import WeatherStore
-    from sedift_data.weather.config import default_store_path
-    from sedift_data.weather.history import hour_to_datetime
+    from sedift_data import WeatherStore, default_store_path, hour_to_datetime
 
     path = Path(store) if store is not None else Path(default_store_path())
     if not path.exists():

@@ -3,6 +3,13 @@ which takes from it which submodule defines each name). Add a public name here, 
 
 __version__: str
 
+from .aligned import ExportSummary as ExportSummary
+from .aligned import Geometry as Geometry
+from .aligned import ImportConfig as ImportConfig
+from .aligned import ImportSummary as ImportSummary
+from .aligned import export_dataset as export_dataset
+from .aligned import import_aligned as import_aligned
+from .aligned import read_homography as read_homography
 from .assemble.config import BuildConfig as BuildConfig
 from .assemble.config import BuildSummary as BuildSummary
 from .assemble.executor import Executor as Executor
@@ -10,6 +17,7 @@ from .assemble.executor import open_executor as open_executor
 from .assemble.pipeline import build_dataset as build_dataset
 from .assemble.prefetch import CapturePrefetch as CapturePrefetch
 from .assemble.prefetch import prefetch_capture_dirs as prefetch_capture_dirs
+from .assemble.rejects import REJECT_REASONS as REJECT_REASONS
 from .assemble.splits import assign_split as assign_split
 from .atomic import atomic_path as atomic_path
 from .atomic import atomic_write_bytes as atomic_write_bytes
@@ -20,8 +28,11 @@ from .calibration.pipeline import CalibrationConfig as CalibrationConfig
 from .calibration.pipeline import CalibrationResult as CalibrationResult
 from .calibration.pipeline import calibrate_rig as calibrate_rig
 from .calibration.pipeline import run_calibration as run_calibration
+from .calibration.report import format_calibration_summary as format_calibration_summary
 from .capture import Capture as Capture
 from .capture import CaptureCandidate as CaptureCandidate
+from .capture import CaptureSummary as CaptureSummary
+from .capture import describe_capture as describe_capture
 from .capture import find_captures as find_captures
 from .capture import read_capture as read_capture
 from .cpus import available_cpus as available_cpus
@@ -56,6 +67,7 @@ from .parallax import ParallaxTable as ParallaxTable
 from .parallax import parallax_bound_px as parallax_bound_px
 from .parallax import parallax_depth_m as parallax_depth_m
 from .parallax import parallax_table as parallax_table
+from .progress import tqdm_disable as tqdm_disable
 from .radiometry import RadiometricParams as RadiometricParams
 from .radiometry import raw_to_temp_c as raw_to_temp_c
 from .radiometry import temp_c_to_raw as temp_c_to_raw
@@ -67,6 +79,11 @@ from .rig import Rig as Rig
 from .rig import available_rigs as available_rigs
 from .rig import read_rig as read_rig
 from .rig import write_rig as write_rig
+from .rig_formats import RIG_FORMATS as RIG_FORMATS
+from .rig_formats import export_rig as export_rig
+from .rig_formats import import_rig as import_rig
+from .serde import from_mapping as from_mapping
+from .serde import to_jsonable as to_jsonable
 from .shards._schema import SCHEMA_VERSION as SCHEMA_VERSION
 from .shards.dataset import Dataset as Dataset
 from .shards.dataset import Sample as Sample
@@ -94,5 +111,8 @@ from .weather import WeatherClient as WeatherClient
 from .weather import WeatherConfig as WeatherConfig
 from .weather import WeatherHistory as WeatherHistory
 from .weather import WeatherQuery as WeatherQuery
+from .weather import WeatherStore as WeatherStore
 from .weather import resolve_capture_time as resolve_capture_time
+from .weather.config import default_store_path as default_store_path
+from .weather.history import hour_to_datetime as hour_to_datetime
 from .weather.timezones import check_zone as check_zone

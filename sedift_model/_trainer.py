@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 import sedift_data
-from sedift_data.errors import CheckpointError, DatasetError
+from sedift_data import CheckpointError, DatasetError, tqdm_disable
 from sedift_model import _distributed as ddp
 from sedift_model import _run_files
 from sedift_model.checkpoint import RunProgress, training_payload
@@ -93,11 +93,12 @@ class Trainer:
 
     Args:
         config: The run's configuration.
-        progress: Show a tqdm bar per epoch where stderr is a terminal (rank 0 only).
+        progress: A tqdm bar per epoch on rank 0 (:func:`sedift_data.tqdm_disable`: None =
+            where stderr is a terminal, True = always, False = never).
         saved: A ``last.pt`` dict to resume from (its normalisation is reused), or None.
     """
 
-    def __init__(self, config: TrainConfig, *, progress: bool,
+    def __init__(self, config: TrainConfig, *, progress: bool | None,
                  saved: dict[str, Any] | None = None) -> None:
         self.config = config
         self.progress_bar = progress
@@ -229,8 +230,9 @@ class Trainer:
             self.disc.train()
         sums = torch.zeros(6, dtype=torch.float64, device=self.device)  # loss l1 grad g d n
         # disable=None: a bar only where stderr is a terminal, no redraws in a log file
+        disable = tqdm_disable(self.progress_bar if self.dist.main else False)
         bar = tqdm(self.train_loader, desc=f"epoch {epoch}/{cfg.epochs}", leave=False,
-                   unit="batch", disable=None if (self.progress_bar and self.dist.main) else True)
+                   unit="batch", disable=disable)
         for batch in bar:
             x = batch["input"].to(self.device, non_blocking=True)
             y = batch["target"].to(self.device, non_blocking=True)

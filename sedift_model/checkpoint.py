@@ -22,8 +22,7 @@ from typing import Any
 
 import torch
 
-from sedift_data.atomic import atomic_path
-from sedift_data.errors import CheckpointError
+from sedift_data import CheckpointError, atomic_path
 from sedift_model.config import NetworkConfig, TrainConfig
 from sedift_model.data import Normalisation
 

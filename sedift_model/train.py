@@ -41,7 +41,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from sedift_data.errors import CheckpointError
+from sedift_data import CheckpointError
 from sedift_model import _distributed as ddp
 from sedift_model import _run_files
 from sedift_model._trainer import Trainer
@@ -122,15 +122,16 @@ def _check_resume(config: TrainConfig, data: dict[str, Any], path: Path) -> None
 def train(
     config: TrainConfig,
     *,
-    progress: bool = True,
+    progress: bool | None = None,
     on_epoch: Callable[[dict[str, Any]], None] | None = None,
 ) -> TrainResult:
     """Train a Se-DIFT network as ``config`` says (see the module docstring).
 
     Args:
         config: The run's configuration.
-        progress: Show a tqdm bar per epoch (rank 0 only, and only when stderr is a
-            terminal: a log file gets the per-epoch lines of ``on_epoch`` alone).
+        progress: A tqdm bar per epoch on rank 0: None = only when stderr is a terminal (a
+            log file gets the per-epoch lines of ``on_epoch`` alone), True = always,
+            False = never (:mod:`sedift_data.progress`).
         on_epoch: Called on rank 0 with each epoch's metrics row after it is saved.
 
     Returns:

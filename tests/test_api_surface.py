@@ -37,6 +37,12 @@ SURFACE = {
         "register_capture", "resolve_capture_time", "rig_from_pip_files", "run_calibration",
         "sha256_file", "synth_session", "temp_c_to_raw", "verify_dataset", "write_fff",
         "write_flir_jpeg", "write_manifest", "write_rig",
+        # the CLI's and sedift_model's needs, public since the face is the package (issue 13)
+        "CaptureSummary", "ExportSummary", "Geometry", "ImportConfig", "ImportSummary",
+        "REJECT_REASONS", "RIG_FORMATS", "WeatherStore", "default_store_path", "describe_capture",
+        "export_dataset", "export_rig", "format_calibration_summary", "from_mapping",
+        "hour_to_datetime", "import_aligned", "import_rig", "read_homography", "to_jsonable",
+        "tqdm_disable",
     },
     "sedift_model": {
         "CheckpointInfo", "EpochSampler", "EvaluationConfig", "EvaluationReport", "MatchingConfig",

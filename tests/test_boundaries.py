@@ -7,9 +7,9 @@
   modules. Only ``cli/`` imports lazily (for a fast ``--help``); it is left out of the graph.
 * Formats know nothing of the pipeline: ``sedift_data.flir`` and ``sedift_data.weather`` import
   neither captures nor the dataset assembly.
-* ``sedift_model`` and the CLI use only public faces of ``sedift_data``: no private module
-  (``sedift_data._x``, ``sedift_data.x._y``), no underscored name, only names that the module
-  lists in its ``__all__``.
+* ``sedift_model`` and the CLI use ``sedift_data`` only through its face, the package itself:
+  ``from sedift_data import X`` (or ``sedift_data.X``) with X in ``sedift_data.__all__``, never
+  a submodule, public or private (``sedift_data.capture``, ``sedift_data.x._y``).
 """
 
 from __future__ import annotations
@@ -184,38 +184,55 @@ def test_the_flir_codec_imports_only_leaf_modules() -> None:
                        for m in FLIR_MAY_IMPORT), f"{path}:{imp.lineno}: flir imports {imp.module}"
 
 
-def _public_names(module: str) -> set[str]:
-    """The ``__all__`` of a sedift_data module (importing it is cheap and imports no torch)."""
-    return set(getattr(importlib.import_module(module), "__all__", ()))
+def _face() -> set[str]:
+    """``sedift_data.__all__``: the names of the package face (importing it is cheap: the
+    lazy loader imports no submodule, and no torch)."""
+    return set(importlib.import_module("sedift_data").__all__)
 
 
-def _private_data_uses(path: pathlib.Path, module: str | None = None) -> Iterator[str]:
-    known = _first_party_modules()
+def _data_face_problems(path: pathlib.Path, module: str | None = None) -> Iterator[str]:
+    """Where a file uses sedift_data other than through its face.
+
+    The one public face is the package itself: ``from sedift_data import X`` or
+    ``import sedift_data`` then ``sedift_data.X``, with X in ``sedift_data.__all__`` (which
+    ``sedift_data/__init__.pyi`` defines). Any import of a submodule (``sedift_data.capture``,
+    ``sedift_data.shards._schema``, ...) is a problem, public or private, and so is a name
+    the face does not list.
+    """
+    face = _face()
+    how = "import it from sedift_data (a name it lacks goes into sedift_data/__init__.pyi)"
     for imp in _imports(path, module):
-        if imp.module != "sedift_data" and not imp.module.startswith("sedift_data."):
-            continue
         where = f"{path}:{imp.lineno}"
-        if any(part.startswith("_") for part in imp.module.split(".")):
-            yield f"{where}: private module {imp.module}"
-            continue
-        if imp.module not in known:
-            yield f"{where}: {imp.module} is no module of sedift_data"
-            continue
-        public = _public_names(imp.module)
-        for name in imp.names:
-            if name.startswith("_") and name != "__version__":
-                yield f"{where}: private name {imp.module}.{name}"
-            elif f"{imp.module}.{name}" in known:
-                if name.startswith("_"):
-                    yield f"{where}: private module {imp.module}.{name}"
-            elif name not in public and name != "__version__":
-                yield f"{where}: {imp.module}.{name} is not in that module's __all__"
+        if imp.module.startswith("sedift_data."):
+            yield f"{where}: imports the submodule {imp.module}; {how}"
+        elif imp.module == "sedift_data":
+            for name in imp.names:
+                if name not in face:
+                    yield f"{where}: sedift_data.{name} is not in sedift_data.__all__; {how}"
+    tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id == "sedift_data" and node.attr not in face):
+            yield (f"{path}:{node.lineno}: sedift_data.{node.attr} is not in "
+                   f"sedift_data.__all__; {how}")
 
 
 @pytest.mark.parametrize("pkg", ["sedift_model", "sedift_cli"])
-def test_model_and_cli_use_only_public_data_names(pkg: str) -> None:
-    problems = [p for path in _sources(pkg) for p in _private_data_uses(path)]
+def test_model_and_cli_use_only_the_face_of_sedift_data(pkg: str) -> None:
+    problems = [p for path in _sources(pkg) for p in _data_face_problems(path)]
     assert not problems, "\n".join(problems)
+
+
+def test_the_face_stub_and_the_package_agree() -> None:
+    """Every name of ``__init__.pyi`` is in ``sedift_data.__all__`` and resolves, and the
+    stub imports only from the package's own modules (the lazy loader's rule)."""
+    stub = ROOT / "sedift_data" / "__init__.pyi"
+    imports = [n for n in ast.parse(stub.read_text()).body if isinstance(n, ast.ImportFrom)]
+    for node in imports:  # ``from .sub import X as X``: lazy_loader reads nothing else
+        assert node.level == 1 and node.module, f"{stub}:{node.lineno}"
+        assert all(a.asname in (None, a.name) for a in node.names), f"{stub}:{node.lineno}"
+    named = {a.name for node in imports for a in node.names}
+    assert named and named <= _face()
 
 
 def test_model_reads_no_hdf5_directly() -> None:
@@ -232,22 +249,29 @@ def test_the_checks_catch_violations(tmp_path: pathlib.Path) -> None:
     probe = tmp_path / "probe.py"
     probe.write_text(
         "import torch\n"
+        "import sedift_data\n"
+        "import sedift_data.weather\n"
         "def f():\n"
         "    from sedift_data.flir._exif import parse_exif\n"
-        "    from sedift_data.capture import _paired, read_capture, not_public\n"
-        "    from sedift_data import _paired as p\n"
+        "    from sedift_data.capture import read_capture\n"
+        "    from sedift_data import _paired as p, read_capture, not_public, capture\n"
         "    from . import sibling\n"
+        "    return sedift_data.open_dataset, sedift_data.hidden\n"
     )
     imports = list(_imports(probe, "sedift_model.sub.probe"))
     names = [i.module for i in imports]
     assert "torch" in names and "sedift_data.flir._exif" in names
     assert "sedift_model.sub" in names  # the relative import, made absolute
-    problems = "\n".join(_private_data_uses(probe, "sedift_model.probe"))
-    assert "private module sedift_data.flir._exif" in problems
-    assert "private name sedift_data.capture._paired" in problems
-    assert "not_public is not in" in problems
-    assert "read_capture" not in problems
-    assert "private name sedift_data._paired" in problems
+    problems = "\n".join(_data_face_problems(probe, "sedift_model.probe"))
+    assert "submodule sedift_data.flir._exif" in problems  # a private submodule
+    assert "submodule sedift_data.capture" in problems  # a public one: not the face either
+    assert "submodule sedift_data.weather" in problems  # ``import sedift_data.x``
+    assert "sedift_data._paired is not in" in problems
+    assert "sedift_data.not_public is not in" in problems
+    assert "sedift_data.capture is not in" in problems  # a submodule through the face
+    assert "sedift_data.hidden is not in" in problems  # an attribute of ``import sedift_data``
+    assert "read_capture is not" not in problems and "open_dataset" not in problems
+    assert len(problems.splitlines()) == 7, problems
 
 
 @pytest.mark.parametrize("module", ["sedift_data", "sedift_cli.data", "sedift_cli.model"])

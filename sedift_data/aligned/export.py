@@ -32,6 +32,7 @@ import numpy as np
 
 from sedift_data.atomic import atomic_path, atomic_write_text
 from sedift_data.errors import DatasetError
+from sedift_data.progress import tqdm_disable
 
 __all__ = ["EXPORT_FORMATS", "ExportSummary", "export_dataset"]
 
@@ -103,7 +104,7 @@ def _range(ds: Any, unit: str) -> tuple[float, float]:
 
 def export_dataset(
     data: str | os.PathLike[str], *, format: ExportFormat, out: str | os.PathLike[str],
-    progress: bool = False,
+    progress: bool | None = None,
 ) -> ExportSummary:
     """Write a dataset's pairs as plain image folders (see the module docstring).
 
@@ -111,7 +112,8 @@ def export_dataset(
         data: The dataset folder (or a shard).
         format: ``folders`` or ``pix2pix``.
         out: The output folder (created).
-        progress: Show a tqdm bar on stderr (on a terminal).
+        progress: A tqdm bar on stderr: None = only when stderr is a terminal, True = always,
+            False = never (:mod:`sedift_data.progress`).
 
     Returns:
         An :class:`ExportSummary`.
@@ -142,7 +144,7 @@ def export_dataset(
         counts: dict[str, int] = {}
         rows = []
         for i in tqdm(range(len(ds)), desc="export", unit="pair",
-                      disable=None if progress else True):
+                      disable=tqdm_disable(progress)):
             sample = ds[i]
             meta = sample.meta
             split, name = str(meta["split"]), names[i]

@@ -53,6 +53,7 @@ from sedift_data.assemble.executor import open_executor
 from sedift_data.assemble.rejects import REJECTS_NAME, Reject, write_rejects
 from sedift_data.assemble.splits import SPLIT_NAMES
 from sedift_data.errors import DatasetError, InputNotFoundError
+from sedift_data.progress import tqdm_disable
 from sedift_data.shards._schema import CATEGORIES
 from sedift_data.shards.manifest import manifest_from_shards, write_manifest
 
@@ -90,11 +91,10 @@ def _category(ref: Any, config: ImportConfig) -> str:
     return config.category
 
 
-def _bar(total: int, desc: str, progress: bool) -> Any:
+def _bar(total: int, desc: str, progress: bool | None) -> Any:
     from tqdm import tqdm
 
-    # disable=None: a bar on a terminal, none when stderr is a file or a pipe
-    return tqdm(total=total, desc=desc, unit="pair", disable=None if progress else True,
+    return tqdm(total=total, desc=desc, unit="pair", disable=tqdm_disable(progress),
                 dynamic_ncols=True)
 
 
@@ -128,13 +128,14 @@ def _plan(tasks: Sequence[PairTask], *, shard_size: int, out: Path, attrs_json: 
     return jobs
 
 
-def import_aligned(config: ImportConfig, *, progress: bool = False, check: bool = False
+def import_aligned(config: ImportConfig, *, progress: bool | None = None, check: bool = False
                    ) -> ImportSummary:
     """Import (or resume importing) a pre-aligned dataset; see the module docstring.
 
     Args:
         config: The options.
-        progress: Show tqdm bars on stderr (on a terminal).
+        progress: tqdm bars on stderr: None = only when stderr is a terminal, True = always,
+            False = never (:mod:`sedift_data.progress`).
         check: Dry run: read and decode every pair, write nothing.
 
     Returns:
@@ -220,8 +221,8 @@ def import_aligned(config: ImportConfig, *, progress: bool = False, check: bool 
                       common=common)
 
 
-def _check(jobs: Sequence[ImportShardJob], rejects: list[Reject], *, progress: bool, t0: float,
-           common: Mapping[str, Any]) -> ImportSummary:
+def _check(jobs: Sequence[ImportShardJob], rejects: list[Reject], *, progress: bool | None,
+           t0: float, common: Mapping[str, Any]) -> ImportSummary:
     counts: dict[str, dict[str, int]] = {}
     bar = _bar(sum(len(j.items) for j in jobs), "check", progress)
     for job in jobs:
@@ -244,7 +245,7 @@ def _sorted(counts: dict[str, dict[str, int]]) -> dict[str, dict[str, int]]:
 
 
 def _build(jobs: Sequence[ImportShardJob], rejects: list[Reject], *, config: ImportConfig,
-           out: Path, progress: bool, t0: float, common: Mapping[str, Any]) -> ImportSummary:
+           out: Path, progress: bool | None, t0: float, common: Mapping[str, Any]) -> ImportSummary:
     states, todo = resume_plan(out, jobs)
     n_pairs = sum(len(j.items) for j in todo)
     bar = _bar(n_pairs, "import", progress)

@@ -17,7 +17,7 @@ from datetime import datetime
 import numpy as np
 
 from sedift_data.assemble.config import BuildConfig
-from sedift_data.assemble.plan import Item, Scan
+from sedift_data.assemble.plan import Item, PositionOrigin, Scan
 from sedift_data.assemble.rejects import Reject
 from sedift_data.assemble.splits import assign_split
 from sedift_data.errors import (
@@ -26,7 +26,9 @@ from sedift_data.errors import (
     WeatherRateLimitError,
     WeatherUnavailableError,
 )
+from sedift_data.metadata import Position
 from sedift_data.weather import WeatherClient, WeatherQuery, resolve_capture_time
+from sedift_data.weather.timezones import ZoneSource
 
 __all__ = ["Candidate", "attach_weather", "decide", "resolve_time"]
 
@@ -38,39 +40,37 @@ class Candidate:
     """A scanned capture that passed :func:`decide`.
 
     Attributes:
-        scan: Its scan.
+        scan: Its scan (the file's time source is ``scan.time_source``).
         time_utc: The capture instant (aware, UTC).
-        time_source: The file's time source, ``+gps-position``/``+default-tz`` when a zone-less
-            local time was placed in a zone.
-        position: (lat, lon, alt_m) in degrees and metres.
+        zone_source: How the instant was found (``utc``, or ``gps-position``/``default-tz``
+            when a zone-less local time was placed in a zone).
+        position: The capture's GPS position, else the build's ``default_position``.
         position_source: ``capture`` or ``default``.
     """
 
     scan: Scan
     time_utc: datetime
-    time_source: str
-    position: tuple[float, float, float | None]
-    position_source: str
+    zone_source: ZoneSource
+    position: Position
+    position_source: PositionOrigin
 
 
 def resolve_time(
-    scan: Scan, position: tuple[float, float] | None, default_tz: str | None
-) -> tuple[datetime | None, str, Reject | None]:
-    """The capture's UTC time and its source, or the reject that explains why there is none."""
+    scan: Scan, position: Position | None, default_tz: str | None
+) -> tuple[datetime, ZoneSource] | Reject:
+    """The capture's UTC time and how its zone was found, or the reject that explains why
+    there is none."""
     src = scan.ref.source
     if scan.time_utc is None and scan.time_local is None:
-        return None, "", Reject(source=src, reason="no-time", detail="the file holds no time")
+        return Reject(source=src, reason="no-time", detail="the file holds no time")
     try:
-        when, zone_source = resolve_capture_time(
+        return resolve_capture_time(
             scan.time_utc, scan.time_local, position, default_tz=default_tz
         )
     except CaptureTimeError as err:
-        return None, "", Reject(source=src, reason=err.reason, detail=str(err))
+        return Reject(source=src, reason=err.reason, detail=str(err))
     except ValueError as err:
-        return None, "", Reject(source=src, reason="no-time", detail=str(err))
-    base = scan.time_source or "unknown"
-    time_source = base if zone_source == "utc" else f"{base}+{zone_source}"
-    return when, time_source, None
+        return Reject(source=src, reason="no-time", detail=str(err))
 
 
 def decide(scans: Sequence[Scan], config: BuildConfig, rejects: list[Reject]) -> list[Candidate]:
@@ -80,6 +80,7 @@ def decide(scans: Sequence[Scan], config: BuildConfig, rejects: list[Reject]) ->
     """
     candidates: list[Candidate] = []
     seen: dict[str, str] = {}
+    default = None if config.default_position is None else Position(*config.default_position)
     for scan in scans:
         src = scan.ref.source
         if scan.error is not None:
@@ -94,29 +95,30 @@ def decide(scans: Sequence[Scan], config: BuildConfig, rejects: list[Reject]) ->
             detail = "not under an urban/nature/object folder and not in the labels"
             rejects.append(Reject(source=src, reason="no-category", detail=detail))
             continue
-        pos: tuple[float, float, float | None]
+        position: Position
+        position_source: PositionOrigin
         if scan.position is not None:
-            pos, pos_source = scan.position, "capture"
-        elif config.default_position is not None:
-            pos, pos_source = (*config.default_position, None), "default"
+            position, position_source = scan.position, "capture"
+        elif default is not None:
+            position, position_source = default, "default"
         else:
             detail = "no GPS position; give --default-position LAT,LON"
             rejects.append(Reject(source=src, reason="no-position", detail=detail))
             continue
-        when, time_source, bad = resolve_time(scan, (pos[0], pos[1]), config.default_tz)
-        if bad is not None:
-            rejects.append(bad)
+        resolved = resolve_time(scan, position, config.default_tz)
+        if isinstance(resolved, Reject):
+            rejects.append(resolved)
             continue
-        if when is not None:
-            candidates.append(
-                Candidate(
-                    scan=scan,
-                    time_utc=when,
-                    time_source=time_source,
-                    position=pos,
-                    position_source=pos_source,
-                )
+        when, zone_source = resolved
+        candidates.append(
+            Candidate(
+                scan=scan,
+                time_utc=when,
+                zone_source=zone_source,
+                position=position,
+                position_source=position_source,
             )
+        )
     return candidates
 
 
@@ -136,14 +138,14 @@ def attach_weather(
     client = WeatherClient(config.weather_settings)
     try:
         stats = client.prefetch(
-            [WeatherQuery(c.time_utc, c.position[0], c.position[1]) for c in candidates]
+            [WeatherQuery(c.time_utc, c.position.lat, c.position.lon) for c in candidates]
         )
         for failure in stats.failures:
             logger.warning("weather: %s", failure)
         for c in candidates:
             src = c.scan.ref.source
             try:
-                hist = client.history(c.time_utc, c.position[0], c.position[1])
+                hist = client.history(c.time_utc, c.position.lat, c.position.lon)
             except WeatherGapError as err:
                 rejects.append(Reject(source=src, reason="weather-gap", detail=str(err)))
                 continue
@@ -161,16 +163,15 @@ def attach_weather(
                     split=assign_split(key, config.split),
                     category=str(c.scan.ref.category),
                     time_utc=c.time_utc,
-                    time_source=c.time_source,
-                    lat=float(c.position[0]),
-                    lon=float(c.position[1]),
-                    alt_m=c.position[2],
+                    time_source=c.scan.time_source,
+                    zone_source=c.zone_source,
+                    position=c.position,
                     position_source=c.position_source,
                     weather=np.asarray(hist.temp_c, dtype=np.float32),
                     weather_interpolated=np.asarray(hist.interpolated, dtype=bool),
-                    weather_provider=str(hist.provider),
-                    weather_cell=str(hist.cell),
-                    weather_model=str(hist.model),
+                    weather_provider=hist.provider,
+                    weather_cell=hist.cell,
+                    weather_model=hist.model,
                 )
             )
         return items, int(client.requests_made)

@@ -47,6 +47,7 @@ from sedift_data.assemble.rejects import REJECTS_NAME, Reject, write_rejects
 from sedift_data.assemble.state import exclusive, resume_plan
 from sedift_data.assemble.tasks import build_capture, scan_chunk
 from sedift_data.errors import DatasetError
+from sedift_data.progress import tqdm_disable
 from sedift_data.rig import read_rig
 from sedift_data.shards.codecs import codec_filters
 from sedift_data.shards.manifest import manifest_from_shards, write_manifest
@@ -58,19 +59,21 @@ logger = logging.getLogger(__name__)
 _SCAN_CHUNK = 16
 
 
-def _bar(total: int, *, enabled: bool, desc: str) -> tqdm[Any]:
-    """A tqdm bar over captures; drawn only when enabled and stderr is a terminal."""
-    off = None if enabled else True  # tqdm's None: draw only on a terminal
-    return tqdm(total=total, desc=desc, unit="capture", dynamic_ncols=True, disable=off)
+def _bar(total: int, *, progress: bool | None, desc: str) -> tqdm[Any]:
+    """A tqdm bar over captures (:mod:`sedift_data.progress`: None = on a terminal only)."""
+    return tqdm(
+        total=total, desc=desc, unit="capture", dynamic_ncols=True, disable=tqdm_disable(progress)
+    )
 
 
-def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummary:
+def build_dataset(config: BuildConfig, *, progress: bool | None = None) -> BuildSummary:
     """Build (or resume building) a dataset of registered RGB-thermal shards.
 
     Args:
         config: The options.
-        progress: Show tqdm progress bars over captures on stderr when it is a terminal
-            (finished shards are also logged at INFO, one line each).
+        progress: tqdm bars over captures on stderr: None = only when it is a terminal,
+            True = always, False = never (:mod:`sedift_data.progress`). Finished shards are
+            also logged at INFO, one line each.
 
     Returns:
         A :class:`BuildSummary`; per-capture failures are in its ``rejects`` (and in
@@ -110,8 +113,8 @@ def build_dataset(config: BuildConfig, *, progress: bool = False) -> BuildSummar
         return _build(config, executor, out=out, setup=setup, refs=refs, progress=progress, t0=t0)
 
 
-def _scan(executor: Executor, refs: list[CaptureRef], progress: bool) -> list[Scan]:
-    bar = _bar(len(refs), enabled=progress, desc="scan")
+def _scan(executor: Executor, refs: list[CaptureRef], progress: bool | None) -> list[Scan]:
+    bar = _bar(len(refs), progress=progress, desc="scan")
     chunk = max(1, min(_SCAN_CHUNK, math.ceil(len(refs) / (4 * executor.workers))))
     chunks = [refs[i : i + chunk] for i in range(0, len(refs), chunk)]
     scans: list[Scan] = []
@@ -132,7 +135,7 @@ def _build(
     out: Path,
     setup: BuildSetup,
     refs: list[CaptureRef],
-    progress: bool,
+    progress: bool | None,
     t0: float,
 ) -> BuildSummary:
     rejects: list[Reject] = []
@@ -145,7 +148,7 @@ def _build(
 
     # 3. build
     states, todo = resume_plan(out, jobs)
-    bar = _bar(sum(len(j.items) for j in todo), enabled=progress, desc="build")
+    bar = _bar(sum(len(j.items) for j in todo), progress=progress, desc="build")
     try:
         targets = build_targets(setup, todo)
         for state in assemble_shards(executor, build_capture, out, targets, on_item=bar.update):

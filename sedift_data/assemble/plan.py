@@ -17,7 +17,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -25,17 +25,21 @@ import numpy.typing as npt
 from sedift_data import __version__
 from sedift_data.assemble.discover import CATEGORIES, CaptureRef
 from sedift_data.assemble.splits import SPLIT_NAMES
+from sedift_data.metadata import Position, TimeSource
 from sedift_data.shards._schema import SCHEMA_VERSION
+from sedift_data.weather.timezones import ZoneSource
 
 __all__ = [
     "DATASET_VERSION",
     "STATE_DIR",
     "BuildSetup",
     "Item",
+    "PositionOrigin",
     "Scan",
     "ShardJob",
     "plan_key",
     "plan_shards",
+    "time_source_column",
 ]
 
 STATE_DIR = ".build"
@@ -50,6 +54,21 @@ every shard's build key. Bumped when the same captures and options give other sh
   the visible JPEG decoded at reduced size where the output grid allows it.
 """
 
+PositionOrigin = Literal["capture", "default"]
+"""Where an accepted capture's position came from: the file (GPS), or ``default_position``."""
+
+
+def time_source_column(time_source: TimeSource | None, zone_source: ZoneSource) -> str:
+    """The shard's ``time_source`` column: the file's time source, and how its zone was found.
+
+    >>> time_source_column("exif", "utc"), time_source_column("exif", "gps-position")
+    ('exif', 'exif+gps-position')
+    >>> time_source_column(None, "default-tz")
+    'unknown+default-tz'
+    """
+    base = time_source or "unknown"
+    return base if zone_source == "utc" else f"{base}+{zone_source}"
+
 
 @dataclass(frozen=True, kw_only=True)
 class Scan:
@@ -61,7 +80,7 @@ class Scan:
         time_utc: Aware UTC capture time, when the file gives one.
         time_local: Naive local time, when the file gives only that.
         time_source: Where the time came from (``flir-camerainfo``, ``exif``, ``csv``).
-        position: (lat, lon, alt_m) in degrees and metres, or None.
+        position: The capture's GPS position, or None.
         error: Why the capture cannot be read, or None.
         error_reason: The reject reason when ``error`` is set (``unreadable``,
             ``dangling-link``).
@@ -71,8 +90,8 @@ class Scan:
     sha256: str = ""
     time_utc: datetime | None = None
     time_local: datetime | None = None
-    time_source: str | None = None
-    position: tuple[float, float, float | None] | None = None
+    time_source: TimeSource | None = None
+    position: Position | None = None
     error: str | None = None
     error_reason: str = "unreadable"
 
@@ -81,8 +100,17 @@ class Scan:
 class Item:
     """One accepted capture with everything a worker needs to build its sample.
 
+    Time and position stay typed values here; :func:`~sedift_data.assemble.tasks.meta_row`
+    turns them into the shard's columns (``time_source``, ``lat``, ``lon``, ``alt_m``).
     ``weather`` is float32 (72,) °C oldest first, ``weather_interpolated`` bool (72,): the
     driver looks the histories up, so workers need no weather store.
+
+    Attributes:
+        time_utc: The capture instant (aware, UTC).
+        time_source: Where the file's time came from, or None when it does not say.
+        zone_source: How the instant was found (:data:`~sedift_data.weather.timezones.ZoneSource`).
+        position: The position the weather was fetched for.
+        position_source: Where it came from.
     """
 
     path: str
@@ -91,11 +119,10 @@ class Item:
     split: str
     category: str
     time_utc: datetime
-    time_source: str
-    lat: float
-    lon: float
-    alt_m: float | None
-    position_source: str
+    time_source: TimeSource | None
+    zone_source: ZoneSource
+    position: Position
+    position_source: PositionOrigin
     weather: npt.NDArray[np.float32]
     weather_interpolated: npt.NDArray[np.bool_]
     weather_provider: str
@@ -110,10 +137,10 @@ class Item:
             self.split,
             self.category,
             self.time_utc.isoformat(),
-            self.time_source,
-            repr(self.lat),
-            repr(self.lon),
-            repr(self.alt_m),
+            time_source_column(self.time_source, self.zone_source),
+            repr(self.position.lat),
+            repr(self.position.lon),
+            repr(self.position.alt_m),
             self.position_source,
             self.weather_provider,
             self.weather_cell,

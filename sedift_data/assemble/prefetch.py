@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from sedift_data.capture import find_captures, read_capture
 from sedift_data.defaults import DEFAULT_TZ
 from sedift_data.errors import CaptureTimeError, SediftError
+from sedift_data.metadata import Position
+from sedift_data.progress import tqdm_disable
 from sedift_data.weather.client import PrefetchStats, WeatherClient
 from sedift_data.weather.config import WeatherConfig
 from sedift_data.weather.history import WeatherQuery
@@ -51,7 +53,7 @@ def prefetch_capture_dirs(
     *,
     default_position: tuple[float, float] | None = None,
     default_tz: str | None = DEFAULT_TZ,
-    progress: bool = False,
+    progress: bool | None = None,
 ) -> CapturePrefetch:
     """Read the time and position of every capture under ``folders`` and prefetch its weather.
 
@@ -66,13 +68,15 @@ def prefetch_capture_dirs(
         config: Weather options.
         default_position: ``(lat, lon)`` in degrees for captures without GPS; None skips them.
         default_tz: IANA zone for naive local times whose position gives none; None skips them.
-        progress: Show tqdm progress bars on stderr when it is a terminal.
+        progress: tqdm bars on stderr: None = only when it is a terminal, True = always,
+            False = never (:mod:`sedift_data.progress`).
 
     Returns:
         A :class:`CapturePrefetch`.
 
     Raises:
-        ValueError: ``default_tz`` is not a known IANA zone.
+        ValueError: ``default_tz`` is not a known IANA zone, or ``default_position`` is not a
+            valid latitude and longitude.
         InputNotFoundError: A folder does not exist.
         WeatherRateLimitError: An hourly/daily API limit was hit (rerun to resume).
         WeatherUnavailableError: The service stayed unreachable.
@@ -81,27 +85,25 @@ def prefetch_capture_dirs(
 
     if default_tz is not None:
         check_zone(default_tz)
+    default = None if default_position is None else Position(*default_position)
     candidates = [c for folder in folders for c in find_captures(folder)]
     queries: list[WeatherQuery] = []
     skipped: list[tuple[str, str]] = []
     sources: dict[str, int] = {}
-    bar_off = None if progress else True  # tqdm: None = draw only when stderr is a terminal
+    bar_off = tqdm_disable(progress)
     for cand in tqdm(candidates, desc="reading captures", unit="capture", disable=bar_off):
         try:
             cap = read_capture(cand.path, decode_visible=False)
         except SediftError as err:
             skipped.append((str(cand.path), str(err)))
             continue
-        if cap.position is not None:
-            lat, lon = float(cap.position.lat), float(cap.position.lon)
-        elif default_position is not None:
-            lat, lon = default_position
-        else:
+        position = cap.position if cap.position is not None else default
+        if position is None:
             skipped.append((str(cand.path), "no-position: no GPS position and no default"))
             continue
         try:
             time_utc, source = resolve_capture_time(
-                cap.time_utc, cap.time_local, (lat, lon), default_tz=default_tz
+                cap.time_utc, cap.time_local, position, default_tz=default_tz
             )
         except CaptureTimeError as err:
             skipped.append((str(cand.path), f"{err.reason}: {err}"))
@@ -110,7 +112,7 @@ def prefetch_capture_dirs(
             skipped.append((str(cand.path), str(err)))
             continue
         sources[source] = sources.get(source, 0) + 1
-        queries.append(WeatherQuery(time_utc, lat, lon))
+        queries.append(WeatherQuery(time_utc, position.lat, position.lon))
     bar = tqdm(desc="fetching spans", unit="span", disable=bar_off)
 
     def on_span(done: int, total: int) -> None:
@@ -120,7 +122,7 @@ def prefetch_capture_dirs(
 
     try:
         with WeatherClient(config) as client:
-            stats = client.prefetch(queries, progress=on_span)
+            stats = client.prefetch(queries, on_span=on_span)
     finally:
         bar.close()
     return CapturePrefetch(len(candidates), len(queries), tuple(skipped), sources, stats)

@@ -2,7 +2,7 @@
 
 Every capture the build finds ends either in a shard or in ``rejects.csv`` (columns
 ``source``, ``reason``, ``detail``), never silently lost. Reasons are short fixed codes
-(:data:`REASONS`); ``detail`` is the human-readable message.
+(:data:`REJECT_REASONS`); ``detail`` is the human-readable message.
 """
 
 from __future__ import annotations
@@ -17,11 +17,18 @@ from pathlib import Path
 
 from sedift_data.atomic import atomic_write_text
 
-__all__ = ["REASONS", "REJECTS_NAME", "Reject", "count_reasons", "read_rejects", "write_rejects"]
+__all__ = [
+    "REJECTS_NAME",
+    "REJECT_REASONS",
+    "Reject",
+    "count_reasons",
+    "read_rejects",
+    "write_rejects",
+]
 
 REJECTS_NAME = "rejects.csv"
 
-REASONS: dict[str, str] = {
+REJECT_REASONS: dict[str, str] = {
     "unreadable": "the file cannot be read (corrupt, truncated, empty or blank, not a FLIR file, "
     "bad pair)",
     "no-category": "neither a category folder nor the labels CSV (imports: --category-map) "
@@ -53,7 +60,7 @@ class Reject:
 
     Attributes:
         source: The capture's source (see :class:`sedift_data.assemble.discover.CaptureRef`).
-        reason: One of :data:`REASONS`.
+        reason: One of :data:`REJECT_REASONS`.
         detail: What exactly went wrong.
     """
 
@@ -62,8 +69,9 @@ class Reject:
     detail: str = ""
 
     def __post_init__(self) -> None:
-        if self.reason not in REASONS:
-            raise ValueError(f"unknown reject reason {self.reason!r}; known: {sorted(REASONS)}")
+        if self.reason not in REJECT_REASONS:
+            known = sorted(REJECT_REASONS)
+            raise ValueError(f"unknown reject reason {self.reason!r}; known: {known}")
 
     def to_row(self) -> list[str]:
         """``[source, reason, detail]``."""

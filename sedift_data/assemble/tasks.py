@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from sedift_data.assemble.discover import CaptureRef
-from sedift_data.assemble.plan import BuildSetup, Item, Scan
+from sedift_data.assemble.plan import BuildSetup, Item, Scan, time_source_column
 from sedift_data.capture import Capture, read_capture
 from sedift_data.errors import CaptureFormatError, RigFileError, SediftError
 from sedift_data.registration import RegisteredPair, Registrar
@@ -73,9 +73,6 @@ def scan_chunk(refs: Sequence[CaptureRef]) -> list[Scan]:
         except (SediftError, OSError) as err:
             out.append(Scan(ref=ref, error=str(err)))
             continue
-        pos = None
-        if cap.position is not None:
-            pos = (float(cap.position.lat), float(cap.position.lon), cap.position.alt_m)
         out.append(
             Scan(
                 ref=ref,
@@ -83,7 +80,7 @@ def scan_chunk(refs: Sequence[CaptureRef]) -> list[Scan]:
                 time_utc=cap.time_utc,
                 time_local=cap.time_local,
                 time_source=cap.time_source,
-                position=pos,
+                position=cap.position,
             )
         )
     return out
@@ -110,36 +107,34 @@ def _min_visible_wh(setup: BuildSetup) -> tuple[int, int] | None:
     return (setup.out_hw[1], setup.out_hw[0]) if setup.reduced_visible else None
 
 
-def _param(cap: Capture, name: str) -> float | None:
-    if cap.params is None:
-        return None
-    value = getattr(cap.params, name)
-    return None if value is None else float(value)
-
-
 def meta_row(item: Item, cap: Capture, pair: RegisteredPair) -> dict[str, Any]:
-    """The shard's meta row of one built capture (schema columns, then the build's extras)."""
+    """The shard's meta row of one built capture (schema columns, then the build's extras).
+
+    The one place where the item's typed time and position become column scalars.
+    """
+    p = cap.params
+    position = item.position
     return {
         "image_id": item.sha256[:16],
         "source": item.source,
         "sha256": item.sha256,
         "time_utc": item.time_utc,
-        "time_source": item.time_source,
-        "lat": item.lat,
-        "lon": item.lon,
+        "time_source": time_source_column(item.time_source, item.zone_source),
+        "lat": position.lat,
+        "lon": position.lon,
         "category": item.category,
         "split": item.split,
         "camera_model": cap.camera.model if cap.camera is not None else "",
         "camera_serial": cap.camera.serial if cap.camera is not None else "",
-        "emissivity": _param(cap, "emissivity"),
-        "object_distance_m": _param(cap, "object_distance_m"),
-        "reflected_temp_c": _param(cap, "reflected_temp_c"),
-        "atmospheric_temp_c": _param(cap, "atmospheric_temp_c"),
-        "relative_humidity": _param(cap, "relative_humidity"),
+        "emissivity": None if p is None else float(p.emissivity),
+        "object_distance_m": None if p is None else float(p.object_distance_m),
+        "reflected_temp_c": None if p is None else float(p.reflected_temp_c),
+        "atmospheric_temp_c": None if p is None else float(p.atmospheric_temp_c),
+        "relative_humidity": None if p is None else float(p.relative_humidity),
         "parallax_bound_px": float(pair.parallax_px),
         "weather_provider": item.weather_provider,
         # extra columns (beyond the schema's required ones)
-        "alt_m": math.nan if item.alt_m is None else float(item.alt_m),
+        "alt_m": math.nan if position.alt_m is None else position.alt_m,
         "position_source": item.position_source,
         "weather_cell": item.weather_cell,
         "weather_model": item.weather_model,

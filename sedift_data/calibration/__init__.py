@@ -11,7 +11,7 @@ from sedift_data.calibration.config import CalibrationConfig
 from sedift_data.calibration.pip import rig_from_pip, rig_from_pip_files
 from sedift_data.calibration.pipeline import calibrate_rig, run_calibration
 from sedift_data.calibration.refine import refine_stereo
-from sedift_data.calibration.report import format_summary, write_report
+from sedift_data.calibration.report import format_calibration_summary, write_report
 from sedift_data.calibration.result import CalibrationResult, write_calibration
 from sedift_data.calibration.solutions import CameraSolution, StereoSolution
 from sedift_data.calibration.solve import calibrate_camera, calibrate_stereo
@@ -30,7 +30,7 @@ __all__ = [
     "calibrate_rig",
     "calibrate_stereo",
     "detect_board",
-    "format_summary",
+    "format_calibration_summary",
     "judge",
     "refine_stereo",
     "rig_from_pip",

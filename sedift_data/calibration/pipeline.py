@@ -39,7 +39,7 @@ def calibrate_rig(
     board_dir: str | Path,
     config: CalibrationConfig,
     *,
-    progress: Callable[[int, int, str], None] | None = None,
+    on_view: Callable[[int, int, str], None] | None = None,
 ) -> CalibrationResult:
     """Calibrate the cameras (and the rig, if both modalities are present) from board views.
 
@@ -47,7 +47,8 @@ def calibrate_rig(
         board_dir: FLIR board captures, or the paired layout ``rgb/`` + ``thermal/`` (one of
             them alone calibrates that camera alone).
         config: the options.
-        progress: called as ``progress(done, total, name)`` after each view's detection.
+        on_view: called as ``on_view(done, total, name)`` after each view's detection
+            (progress).
 
     Returns:
         The result; ``result.rig`` is None when only one camera was calibrated.
@@ -67,7 +68,7 @@ def calibrate_rig(
         modalities=modalities,
         detector=config.detector,
         subpix_win=config.subpix_win,
-        progress=progress,
+        on_view=on_view,
     )
     found = {m: {v.name: v.detections[m] for v in views if m in v.detections} for m in modalities}
     if not any(found.values()):
@@ -204,14 +205,14 @@ def run_calibration(
     *,
     out: str | Path | None = None,
     report_dir: str | Path | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
+    on_view: Callable[[int, int, str], None] | None = None,
 ) -> CalibrationResult:
     """:func:`calibrate_rig`, then write the rig (or camera) file and the report, if asked.
 
     Raises:
         InputNotFoundError, CalibrationError: as :func:`calibrate_rig`.
     """
-    result = calibrate_rig(board_dir, config, progress=progress)
+    result = calibrate_rig(board_dir, config, on_view=on_view)
     if out is not None:
         write_calibration(result, out)
     if report_dir is not None:

@@ -24,7 +24,7 @@ import numpy as np
 from sedift_data.atomic import atomic_path, atomic_write_text
 from sedift_data.calibration.result import CalibrationResult
 
-__all__ = ["format_summary", "write_report"]
+__all__ = ["format_calibration_summary", "write_report"]
 
 
 def _save(fig: Any, path: Path) -> None:
@@ -123,7 +123,7 @@ def _winners(result: CalibrationResult) -> dict[str, str]:
     return out
 
 
-def format_summary(result: CalibrationResult) -> str:
+def format_calibration_summary(result: CalibrationResult) -> str:
     """A short plain-text summary table (what ``sedift-data calibrate`` prints)."""
     rows: list[tuple[str, str]] = [("views", str(len(result.views)))]
     for m, sol in result.cameras.items():
@@ -205,7 +205,7 @@ def write_report(result: CalibrationResult, out_dir: str | Path) -> list[Path]:
         _coverage_plot(result, m, p)
         paths.append(p)
     p = out / "summary.txt"
-    atomic_write_text(p, format_summary(result) + "\n")
+    atomic_write_text(p, format_calibration_summary(result) + "\n")
     paths.append(p)
     if result.parallax is not None:
         t = result.parallax

@@ -214,7 +214,7 @@ def detect_views(
     modalities: tuple[Modality, ...],
     detector: DetectorChoice = "auto",
     subpix_win: int | None = None,
-    progress: Callable[[int, int, str], None] | None = None,
+    on_view: Callable[[int, int, str], None] | None = None,
 ) -> list[ViewDetection]:
     """Load every view and detect the board in each of its images.
 
@@ -224,7 +224,7 @@ def detect_views(
         modalities: the cameras to calibrate.
         detector: chessboard detector choice (``auto`` tries several; see :func:`detect_in_image`).
         subpix_win: classic detector's ``cornerSubPix`` half-window (None = adaptive).
-        progress: called as ``progress(done, total, name)`` after each view.
+        on_view: called as ``on_view(done, total, name)`` after each view (progress).
 
     Returns:
         One :class:`ViewDetection` per source, in order. Views whose image size differs from the
@@ -261,6 +261,6 @@ def detect_views(
             "%s: %s %s", src.name, {k: v.method for k, v in view.detections.items()}, view.reasons
         )
         out.append(view)
-        if progress is not None:
-            progress(i + 1, len(sources), src.name)
+        if on_view is not None:
+            on_view(i + 1, len(sources), src.name)
     return out

@@ -18,6 +18,7 @@ import pathlib
 from collections.abc import Callable
 
 from sedift_data.errors import DatasetError, InputNotFoundError, SediftError
+from sedift_data.progress import tqdm_disable
 from sedift_data.shards import _schema
 from sedift_data.shards.dataset import find_shards
 from sedift_data.shards.manifest import (
@@ -108,17 +109,17 @@ def verify_dataset(
     data_dir: str | os.PathLike[str],
     *,
     checksums: bool = True,
-    progress: Callable[[str], None] | None = None,
-    show_progress: bool = False,
+    on_shard: Callable[[str], None] | None = None,
+    progress: bool | None = None,
 ) -> VerifyReport:
     """Check a dataset folder against its manifest; see the module docstring for the checks.
 
     Args:
         data_dir: The dataset folder (holding ``manifest.json``).
         checksums: Compute every shard's SHA-256 (reads every byte; ``False`` checks sizes only).
-        progress: Called with each shard's relative path before it is checked.
-        show_progress: Show a tqdm progress bar over the shards on stderr (when it is a
-            terminal).
+        on_shard: Called with each shard's relative path before it is checked.
+        progress: A tqdm bar over the shards on stderr: None = only when it is a terminal,
+            True = always, False = never (:mod:`sedift_data.progress`).
 
     Returns:
         The report; ``report.ok`` is False when any problem was found.
@@ -152,10 +153,10 @@ def verify_dataset(
     seen_sha: dict[str, str] = {}
     from tqdm import tqdm  # lazy: keeps `import sedift_data...` cheap (CLI --help, workers)
 
-    bar = tqdm(entries, desc="verify", unit="shard", disable=None if show_progress else True)
+    bar = tqdm(entries, desc="verify", unit="shard", disable=tqdm_disable(progress))
     for entry in bar:
-        if progress is not None:
-            progress(entry.path)
+        if on_shard is not None:
+            on_shard(entry.path)
         n = _check_shard(root, entry, manifest, checksums, add, seen_sha)
         if n is not None:
             checked += 1

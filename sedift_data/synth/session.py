@@ -40,6 +40,7 @@ import numpy as np
 from sedift_data import __version__
 from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import SynthOutputError
+from sedift_data.progress import tqdm_disable
 from sedift_data.rig import Rig, write_rig
 from sedift_data.serde import from_mapping, to_jsonable
 from sedift_data.synth import _worker
@@ -261,14 +262,15 @@ def _weather_span(config: SynthConfig, captures: list[dict[str, Any]]) -> tuple[
 
 
 def synth_session(
-    out_dir: str | os.PathLike[str], config: SynthConfig, *, progress: bool = True
+    out_dir: str | os.PathLike[str], config: SynthConfig, *, progress: bool | None = None
 ) -> SynthResult:
     """Render and write a synthetic session (see the module docstring and docs/synth.md).
 
     Args:
         out_dir: The session folder; created, or an earlier synthetic session there replaced.
         config: What to render.
-        progress: Show a tqdm progress bar on stderr (only when it is a terminal).
+        progress: A tqdm progress bar on stderr: None = only when stderr is a terminal,
+            True = always, False = never (:mod:`sedift_data.progress`).
 
     Returns:
         The :class:`SynthResult`.
@@ -301,7 +303,7 @@ def synth_session(
         )
         n_workers = 1
     records: list[dict[str, Any]] = []
-    off = None if progress else True  # None: draw only when stderr is a terminal
+    off = tqdm_disable(progress)
     with tqdm(total=len(jobs), desc="synth", unit="capture", disable=off) as bar:
         for rec in _run(jobs, n_workers):
             records.append(rec)

@@ -215,7 +215,7 @@ class SpanFetcher:
                                      fetched_at=int(self._clock()))
 
     def run_plan(self, plan: list[tuple[str, int, int]],
-                 progress: ProgressCallback | None) -> tuple[int, list[SpanFailure]]:
+                 on_span: ProgressCallback | None) -> tuple[int, list[SpanFailure]]:
         """Fetch every ``(cell, first_day, last_day)`` span; a refused span is a failure.
 
         Raises:
@@ -242,6 +242,6 @@ class SpanFetcher:
                     f"{err.message} Stopped with {left} of {len(plan)} spans left to fetch; "
                     "everything fetched so far is in the store, so rerun the same command "
                     "later to resume.") from err
-            if progress is not None:
-                progress(i + 1, len(plan))
+            if on_span is not None:
+                on_span(i + 1, len(plan))
         return stored, failures

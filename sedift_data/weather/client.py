@@ -242,16 +242,16 @@ class WeatherClient:
         return plan
 
     def _run_plan(self, plan: list[tuple[str, int, int]],
-                  progress: ProgressCallback | None) -> tuple[int, list[SpanFailure]]:
+                  on_span: ProgressCallback | None) -> tuple[int, list[SpanFailure]]:
         try:
-            return self._fetcher.run_plan(plan, progress)
+            return self._fetcher.run_plan(plan, on_span)
         finally:
             for cell in {c for c, _, _ in plan}:
                 self._cache.pop(cell, None)  # the store may hold more of it now
 
     # -- public API ---------------------------------------------------------------------------
     def prefetch(self, queries: Iterable[WeatherQuery],
-                 *, progress: ProgressCallback | None = None) -> PrefetchStats:
+                 *, on_span: ProgressCallback | None = None) -> PrefetchStats:
         """Fill the store with everything ``history`` will need for these captures.
 
         Open-Meteo: groups the queries by grid cell, subtracts what the store holds, and makes
@@ -260,7 +260,8 @@ class WeatherClient:
 
         Args:
             queries: The captures.
-            progress: Called as ``progress(done_spans, total_spans)`` after each span.
+            on_span: Called as ``on_span(done_spans, total_spans)`` after each span
+                (progress).
 
         Returns:
             A :class:`PrefetchStats`.
@@ -296,7 +297,7 @@ class WeatherClient:
             if hours:
                 needs[cell] = hours
         plan = [] if self.config.offline else self._plan(needs)
-        stored, failures = self._run_plan(plan, progress)
+        stored, failures = self._run_plan(plan, on_span)
         return PrefetchStats(queries=len(queries), cells=len(windows), spans=len(plan),
                              requests=self.requests_made - requests_before, hours_stored=stored,
                              failures=tuple(failures),

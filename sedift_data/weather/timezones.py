@@ -4,18 +4,29 @@ from __future__ import annotations
 
 import logging
 from datetime import UTC, datetime
-from typing import Any
+from typing import Literal, get_args
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 from sedift_data.defaults import DEFAULT_TZ
 from sedift_data.errors import CaptureTimeError
+from sedift_data.metadata import Position
 
-__all__ = ["TIME_SOURCES", "check_zone", "resolve_capture_time", "zone_from_position"]
+__all__ = [
+    "TIME_SOURCES",
+    "ZoneSource",
+    "check_zone",
+    "resolve_capture_time",
+    "zone_from_position",
+]
 
 logger = logging.getLogger(__name__)
 
+ZoneSource = Literal["utc", "gps-position", "default-tz"]
+"""How :func:`resolve_capture_time` found the instant: an aware time as is (``utc``), a local
+time in the zone at the position (``gps-position``) or in ``default_tz`` (``default-tz``)."""
+
 #: The ``source`` values :func:`resolve_capture_time` returns.
-TIME_SOURCES = ("utc", "gps-position", "default-tz")
+TIME_SOURCES: tuple[ZoneSource, ...] = get_args(ZoneSource)
 
 
 def zone_from_position(lat: float, lon: float) -> str | None:
@@ -42,10 +53,10 @@ def _localize(naive: datetime, zone: ZoneInfo) -> tuple[datetime, str | None]:
 def resolve_capture_time(
     time_utc: datetime | None,
     time_local: datetime | None,
-    position: Any = None,
+    position: Position | None = None,
     *,
     default_tz: str | None = DEFAULT_TZ,
-) -> tuple[datetime, str]:
+) -> tuple[datetime, ZoneSource]:
     """The capture instant in UTC, and where its zone came from: the one rule of the project.
 
     Order: an aware ``time_utc`` (or an aware ``time_local``) as is (``"utc"``); else
@@ -59,8 +70,7 @@ def resolve_capture_time(
     Args:
         time_utc: Aware capture time, or None.
         time_local: Naive local capture time, or None.
-        position: Anything with ``lat``/``lon`` in degrees (``Position``), a ``(lat, lon)``
-            tuple, or None.
+        position: Where the capture was taken, or None.
         default_tz: IANA zone used when the position gives none; None = no guess.
 
     Returns:
@@ -70,7 +80,14 @@ def resolve_capture_time(
         CaptureTimeError: No time at all (``reason="no-time"``), or a naive local time whose
             zone neither ``position`` nor ``default_tz`` gives (``reason="no-time-zone"``).
         ValueError: ``time_utc`` is naive, or ``default_tz`` is not a known IANA zone.
+        TypeError: ``position`` is neither a :class:`~sedift_data.metadata.Position` nor None
+            (a ``(lat, lon)`` tuple: pass ``Position(lat, lon)``).
     """
+    if position is not None and not isinstance(position, Position):
+        raise TypeError(
+            f"position must be a sedift_data.Position or None, got {type(position).__name__} "
+            f"{position!r}; pass Position(lat, lon)"
+        )
     if time_utc is not None:
         if time_utc.tzinfo is None or time_utc.utcoffset() is None:
             raise ValueError(f"time_utc {time_utc.isoformat()} is naive; pass it as time_local")
@@ -82,13 +99,9 @@ def resolve_capture_time(
             raise ValueError(f"time_local {time_local!r} has a zone without an offset")
         return time_local.astimezone(UTC), "utc"
     zone_name = None
-    source = "default-tz"
+    source: ZoneSource = "default-tz"
     if position is not None:
-        if isinstance(position, tuple):
-            lat, lon = float(position[0]), float(position[1])
-        else:
-            lat, lon = float(position.lat), float(position.lon)
-        zone_name = zone_from_position(lat, lon)
+        zone_name = zone_from_position(position.lat, position.lon)
         if zone_name is not None:
             source = "gps-position"
     if zone_name is None:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data.errors import DatasetError
+from sedift_data import DatasetError, tqdm_disable
 from sedift_model.evaluate.items import EvalItem, evaluate_items
 from sedift_model.evaluate.matching import MatchingConfig
 from sedift_model.evaluate.report import EvaluationReport, write_report_json
@@ -60,7 +60,6 @@ class EvaluationConfig:
         batch_size: Images per forward pass.
         device: ``"cpu"``, ``"cuda"``, ``"cuda:N"`` or ``"auto"``.
         label: Row title in the tables; None = from the checkpoint ("Augmented, L1").
-        progress: Show a tqdm progress bar on stderr (only when it is a terminal).
     """
 
     checkpoint: Path
@@ -77,7 +76,6 @@ class EvaluationConfig:
     batch_size: int = 8
     device: str = "cpu"
     label: str | None = None
-    progress: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "checkpoint", Path(self.checkpoint))
@@ -161,11 +159,13 @@ def _resolve_device(name: str) -> str:
     return name
 
 
-def evaluate(config: EvaluationConfig) -> EvaluationReport:
+def evaluate(config: EvaluationConfig, *, progress: bool | None = None) -> EvaluationReport:
     """Evaluate a checkpoint on a dataset split the way the paper does.
 
     Args:
         config: What to evaluate and where to write the report.
+        progress: A tqdm bar over the images on stderr: None = only when stderr is a
+            terminal, True = always, False = never (:mod:`sedift_data.progress`).
 
     Returns:
         The report; when ``config.out`` is set, report.json, tables.md, roc_<feature>.png and
@@ -228,8 +228,8 @@ def evaluate(config: EvaluationConfig) -> EvaluationReport:
     def items() -> Any:
         from tqdm import tqdm
 
-        off = None if config.progress else True  # None: draw only when stderr is a terminal
-        bar = tqdm(total=len(positions), desc="evaluate", unit="img", disable=off)
+        bar = tqdm(total=len(positions), desc="evaluate", unit="img",
+                   disable=tqdm_disable(progress))
         try:
             for b in range(0, len(positions), config.batch_size):
                 chunk = [int(i) for i in positions[b : b + config.batch_size]]

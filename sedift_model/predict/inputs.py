@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data.errors import InputNotFoundError, RigFileError, SediftError
+from sedift_data import InputNotFoundError, RigFileError, SediftError
 from sedift_model.predict.config import PredictConfig, Predicted
 
 __all__ = ["InputFailed", "ResolvedInput", "iter_inputs", "safe_name"]
@@ -97,13 +97,13 @@ def iter_inputs(
     cfg: PredictConfig, direction: str, augmented: bool
 ) -> Iterator[ResolvedInput | Predicted]:
     """Every input as an :class:`ResolvedInput`, or a failed :class:`Predicted`."""
-    from sedift_data.capture import find_captures
+    from sedift_data import find_captures
 
     clients: list[Any] = []
 
     def client() -> Any:
         if not clients:
-            from sedift_data.weather import WeatherClient, WeatherConfig
+            from sedift_data import WeatherClient, WeatherConfig
 
             clients.append(WeatherClient(cfg.weather or WeatherConfig()))
         return clients[0]
@@ -112,7 +112,7 @@ def iter_inputs(
 
     def rig() -> Any:
         if not rigs:
-            from sedift_data.rig import read_rig
+            from sedift_data import read_rig
 
             rigs.append(read_rig(cfg.rig or "flir-one-pro"))
         return rigs[0]
@@ -141,13 +141,13 @@ def iter_inputs(
         c.close()
 
 
-def _capture_time(capture: Any, position: tuple[float, float] | None) -> dt.datetime | None:
+def _capture_time(capture: Any) -> dt.datetime | None:
     """The capture's instant by the project's one rule (a naive local time gets the zone at
     its position; no zone is guessed), or None."""
     from sedift_data import CaptureTimeError, resolve_capture_time
 
     try:
-        return resolve_capture_time(capture.time_utc, capture.time_local, position)[0]
+        return resolve_capture_time(capture.time_utc, capture.time_local, capture.position)[0]
     except CaptureTimeError:
         return None
 
@@ -155,9 +155,7 @@ def _capture_time(capture: Any, position: tuple[float, float] | None) -> dt.date
 def _capture_input(cfg: PredictConfig, path: pathlib.Path, name: str, direction: str,
                    augmented: bool, client: Any, rig: Any, *,
                    plain_fallback: bool = False) -> ResolvedInput | Predicted:
-    from sedift_data.capture import read_capture
-    from sedift_data.errors import FlirFormatError
-    from sedift_data.registration import register_capture
+    from sedift_data import FlirFormatError, read_capture, register_capture
 
     try:
         capture = read_capture(path)
@@ -173,7 +171,7 @@ def _capture_input(cfg: PredictConfig, path: pathlib.Path, name: str, direction:
     try:
         pair = register_capture(capture, rig())
         position = (capture.position.lat, capture.position.lon) if capture.position else None
-        weather, source = _weather_for(cfg, client, _capture_time(capture, position), position,
+        weather, source = _weather_for(cfg, client, _capture_time(capture), position,
                                        needed=augmented, own="capture")
     except (SediftError, InputFailed) as err:
         if isinstance(err, RigFileError):  # the rig is wrong for every input: stop
@@ -222,8 +220,7 @@ def _plain_input(cfg: PredictConfig, path: pathlib.Path, direction: str, augment
 
 
 def _dataset_inputs(cfg: PredictConfig, path: pathlib.Path) -> Iterator[ResolvedInput]:
-    from sedift_data import open_dataset
-    from sedift_data.errors import DatasetError
+    from sedift_data import DatasetError, open_dataset
 
     try:
         ds = open_dataset(path).select(split=cfg.split)

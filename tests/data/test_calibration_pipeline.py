@@ -19,7 +19,7 @@ from sedift_data.calibration.pipeline import (
     run_calibration,
     write_calibration,
 )
-from sedift_data.calibration.report import format_summary, write_report
+from sedift_data.calibration.report import format_calibration_summary, write_report
 from sedift_data.calibration.views import make_pair_order_consistent
 from sedift_data.errors import CalibrationError, InputNotFoundError, RigFileError
 from sedift_data.rig import Camera, Rig, read_rig
@@ -123,7 +123,7 @@ def test_rig_file_and_report(classic_result, tmp_path: pathlib.Path) -> None:
             assert (tmp_path / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     report = json.loads((tmp_path / "report" / "report.json").read_text())
     assert report["verdict"]["level"] == res.verdict.level and report["verdict"]["reasons"]
-    text = format_summary(res)
+    text = format_calibration_summary(res)
     assert "verdict" in text and "parallax" in text and "thermal RMS" in text
 
 

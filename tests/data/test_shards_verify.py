@@ -135,6 +135,6 @@ def test_not_a_folder(tmp_path: pathlib.Path) -> None:
 
 def test_progress_callback_sees_every_listed_shard(data: pathlib.Path) -> None:
     seen: list[str] = []
-    verify_dataset(data, checksums=False, progress=seen.append)
+    verify_dataset(data, checksums=False, on_shard=seen.append)
     listed = [s["path"] for s in json.loads((data / "manifest.json").read_text())["shards"]]
     assert seen == listed and len(seen) == 7

@@ -23,15 +23,15 @@ def test_zone_from_position_known_answers(lat: float, lon: float, zone: str) -> 
     assert zone_from_position(lat, lon) == zone
 
 
-def test_the_rule_takes_position_types_and_guesses_nothing() -> None:
+def test_the_rule_takes_a_position_and_guesses_nothing() -> None:
     local = datetime(2024, 1, 15, 9, 0)  # winter: Tokyo +9, New York -5
     tokyo, _ = resolve_capture_time(None, local, Position(35.68, 139.69))
-    new_york, source = resolve_capture_time(None, local, (40.71, -74.01))
+    new_york, source = resolve_capture_time(None, local, Position(40.71, -74.01))
     assert tokyo == datetime(2024, 1, 15, 0, 0, tzinfo=UTC) and source == "gps-position"
     assert new_york - tokyo == timedelta(hours=14)
     # an aware local time is taken as is, whatever the position says
     aware = datetime(2024, 1, 15, 9, 0, tzinfo=timezone(timedelta(hours=2)))
-    assert resolve_capture_time(None, aware, (40.71, -74.01)) == (
+    assert resolve_capture_time(None, aware, Position(40.71, -74.01)) == (
         datetime(2024, 1, 15, 7, 0, tzinfo=UTC), "utc")  # fmt: skip
     assert DEFAULT_TZ is None
     with pytest.raises(CaptureTimeError) as err:
@@ -39,6 +39,13 @@ def test_the_rule_takes_position_types_and_guesses_nothing() -> None:
     assert err.value.reason == "no-time-zone" and "2024-01-15T09:00:00" in str(err.value)
     with pytest.raises(ValueError, match="naive"):
         resolve_capture_time(local, None)
+
+
+def test_the_rule_takes_one_position_type() -> None:
+    """A ``(lat, lon)`` tuple (the shape the build used to pass around) is refused by name."""
+    local = datetime(2024, 1, 15, 9, 0)
+    with pytest.raises(TypeError, match=r"Position or None, got tuple .*Position\(lat, lon\)"):
+        resolve_capture_time(None, local, (40.71, -74.01))  # type: ignore[arg-type]
 
 
 def test_check_zone() -> None:

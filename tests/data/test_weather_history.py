@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sedift_data.errors import CaptureTimeError, WeatherGapError
+from sedift_data.metadata import Position
 from sedift_data.weather import WeatherQuery, resolve_capture_time
 from sedift_data.weather.history import HOURS, fill_gaps, history_hours, hour_to_datetime
 
@@ -87,9 +88,9 @@ def test_capture_time_sources(monkeypatch: pytest.MonkeyPatch) -> None:
     aware = datetime(2024, 3, 31, 10, 0, tzinfo=UTC)
     assert resolve_capture_time(aware, None, None) == (aware, "utc")
     # Hannover: tzfpy gives Europe/Berlin; summer time began 2024-03-31 at 01:00Z
-    t, source = resolve_capture_time(None, datetime(2024, 3, 31, 12, 0), (52.37, 9.73))
+    t, source = resolve_capture_time(None, datetime(2024, 3, 31, 12, 0), Position(52.37, 9.73))
     assert (t, source) == (datetime(2024, 3, 31, 10, 0, tzinfo=UTC), "gps-position")
-    t, source = resolve_capture_time(None, datetime(2024, 3, 30, 12, 0), (52.37, 9.73))
+    t, source = resolve_capture_time(None, datetime(2024, 3, 30, 12, 0), Position(52.37, 9.73))
     assert t == datetime(2024, 3, 30, 11, 0, tzinfo=UTC)
     # no position: the configured default zone
     t, source = resolve_capture_time(None, datetime(2024, 7, 1, 12, 0), None,

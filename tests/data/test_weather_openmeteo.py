@@ -13,6 +13,7 @@ import requests
 from _openmeteo_server import ArchiveState, RunningServer, archive_server, truth_c
 
 from sedift_data.errors import WeatherGapError, WeatherRateLimitError, WeatherUnavailableError
+from sedift_data.metadata import Position
 from sedift_data.weather import WeatherClient, WeatherConfig, WeatherQuery, resolve_capture_time
 from sedift_data.weather._openmeteo import parse_archive_body
 
@@ -56,7 +57,7 @@ def rows(tmp_path: Path, sql: str) -> list[tuple[object, ...]]:
 def test_history_is_the_right_utc_hours_across_the_dst_change(server: RunningServer,
                                                               tmp_path: Path) -> None:
     # 12:00 on the wall clock in Hannover on 2024-03-31, the day summer time starts (01:00Z)
-    t_utc, source = resolve_capture_time(None, datetime(2024, 3, 31, 12, 0), HANNOVER)
+    t_utc, source = resolve_capture_time(None, datetime(2024, 3, 31, 12, 0), Position(*HANNOVER))
     assert (t_utc, source) == (datetime(2024, 3, 31, 10, 0, tzinfo=UTC), "gps-position")
     c = make_client(server, tmp_path)
     hist = c.history(t_utc, *HANNOVER)
