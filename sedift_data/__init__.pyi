@@ -82,8 +82,6 @@ from .rig import write_rig as write_rig
 from .rig_formats import RIG_FORMATS as RIG_FORMATS
 from .rig_formats import export_rig as export_rig
 from .rig_formats import import_rig as import_rig
-from .serde import from_mapping as from_mapping
-from .serde import to_jsonable as to_jsonable
 from .shards._schema import SCHEMA_VERSION as SCHEMA_VERSION
 from .shards.dataset import Dataset as Dataset
 from .shards.dataset import Sample as Sample

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sedift_data import atomic_write_bytes
+from sedift_data.atomic import atomic_write_bytes
 from sedift_model.config import TrainConfig
 from sedift_model.data import Normalisation
 

@@ -19,7 +19,8 @@ import torch
 from torch import nn
 
 import sedift_data
-from sedift_data import CheckpointError, DatasetError, tqdm_disable
+from sedift_data import tqdm_disable
+from sedift_data.errors import CheckpointError, DatasetError
 from sedift_model import _distributed as ddp
 from sedift_model import _run_files
 from sedift_model.checkpoint import RunProgress, training_payload
@@ -361,7 +362,7 @@ class Trainer:
             epoch=epoch,
             config=self.config,
             normalisation=self.norm,
-            progress=self.progress,
+            run_progress=self.progress,
             versions=_run_files.versions(),
             resume_state=resume_state,
         )

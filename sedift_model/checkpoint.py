@@ -22,7 +22,8 @@ from typing import Any
 
 import torch
 
-from sedift_data import CheckpointError, atomic_path
+from sedift_data.atomic import atomic_path
+from sedift_data.errors import CheckpointError
 from sedift_model.config import NetworkConfig, TrainConfig
 from sedift_model.data import Normalisation
 
@@ -149,7 +150,7 @@ def training_payload(
     epoch: int,
     config: TrainConfig,
     normalisation: Normalisation,
-    progress: RunProgress,
+    run_progress: RunProgress,
     versions: dict[str, str],
     resume_state: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
@@ -160,7 +161,7 @@ def training_payload(
         epoch: Last finished epoch (1-based).
         config: The run's TrainConfig.
         normalisation: The input/target normalisation.
-        progress: Early-stopping state and history.
+        run_progress: Early-stopping state and history.
         versions: ``{"sedift": ..., "torch": ...}``.
         resume_state: For ``last.pt``, what ``--resume`` needs besides the weights:
             ``optimizer``, ``discriminator``, ``disc_optimizer``, ``scaler`` (None where not
@@ -178,8 +179,8 @@ def training_payload(
         "epoch": int(epoch),
         "config": config.to_dict(),
         "normalisation": normalisation.to_dict(),
-        "state": progress.to_state(),
-        "history": progress.history,
+        "state": run_progress.to_state(),
+        "history": run_progress.history,
         "versions": versions,
     }
     if resume_state is not None:

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from sedift_data import DatasetError
+from sedift_data.errors import DatasetError
 
 __all__ = [
     "INPUT_SCALE",

@@ -41,7 +41,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from sedift_data import CheckpointError
+from sedift_data.errors import CheckpointError
 from sedift_model import _distributed as ddp
 from sedift_model import _run_files
 from sedift_model._trainer import Trainer

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import torch
 
-from sedift_data import CheckpointError, InputNotFoundError
+from sedift_data.errors import CheckpointError, InputNotFoundError
 from sedift_model.network import SediftUNet
 
 __all__ = ["VGG16_CONV_INDICES", "load_vgg16_encoder", "read_vgg16_state_dict"]

@@ -40,9 +40,8 @@ SURFACE = {
         # the CLI's and sedift_model's needs, public since the face is the package (issue 13)
         "CaptureSummary", "ExportSummary", "Geometry", "ImportConfig", "ImportSummary",
         "REJECT_REASONS", "RIG_FORMATS", "WeatherStore", "default_store_path", "describe_capture",
-        "export_dataset", "export_rig", "format_calibration_summary", "from_mapping",
-        "hour_to_datetime", "import_aligned", "import_rig", "read_homography", "to_jsonable",
-        "tqdm_disable",
+        "export_dataset", "export_rig", "format_calibration_summary", "hour_to_datetime",
+        "import_aligned", "import_rig", "read_homography", "tqdm_disable",
     },
     "sedift_model": {
         "CheckpointInfo", "EpochSampler", "EvaluationConfig", "EvaluationReport", "MatchingConfig",

@@ -7,9 +7,11 @@
   modules. Only ``cli/`` imports lazily (for a fast ``--help``); it is left out of the graph.
 * Formats know nothing of the pipeline: ``sedift_data.flir`` and ``sedift_data.weather`` import
   neither captures nor the dataset assembly.
-* ``sedift_model`` and the CLI use ``sedift_data`` only through its face, the package itself:
-  ``from sedift_data import X`` (or ``sedift_data.X``) with X in ``sedift_data.__all__``, never
-  a submodule, public or private (``sedift_data.capture``, ``sedift_data.x._y``).
+* The CLI uses ``sedift_data`` only through its face, the package itself: ``from sedift_data
+  import X`` (or ``sedift_data.X``) with X in ``sedift_data.__all__``, never a submodule,
+  public or private (``sedift_data.capture``, ``sedift_data.x._y``). ``sedift_model`` may also
+  import the kernel modules (errors, atomic, serde, progress) by the names in their
+  ``__all__`` (see ``DATA_FACES``).
 """
 
 from __future__ import annotations
@@ -184,42 +186,55 @@ def test_the_flir_codec_imports_only_leaf_modules() -> None:
                        for m in FLIR_MAY_IMPORT), f"{path}:{imp.lineno}: flir imports {imp.module}"
 
 
-def _face() -> set[str]:
-    """``sedift_data.__all__``: the names of the package face (importing it is cheap: the
-    lazy loader imports no submodule, and no torch)."""
-    return set(importlib.import_module("sedift_data").__all__)
+# What each package may import of sedift_data. The face is the package itself (its __all__,
+# defined by sedift_data/__init__.pyi). sedift_model, a library built on sedift_data, may also
+# use the kernel: the leaf modules of typed errors, atomic writes, (de)serialisation and the
+# progress rule, imported directly so that no lazy lookup stands between two libraries. The
+# CLI is a client of the face alone.
+FACE = "sedift_data"
+KERNEL = ("sedift_data.errors", "sedift_data.atomic", "sedift_data.serde", "sedift_data.progress")
+DATA_FACES = {"sedift_cli": (FACE,), "sedift_model": (FACE, *KERNEL)}
 
 
-def _data_face_problems(path: pathlib.Path, module: str | None = None) -> Iterator[str]:
-    """Where a file uses sedift_data other than through its face.
+def _public_names(module: str) -> set[str]:
+    """A sedift_data module's ``__all__`` (importing these is cheap and imports no torch)."""
+    return set(importlib.import_module(module).__all__)
 
-    The one public face is the package itself: ``from sedift_data import X`` or
-    ``import sedift_data`` then ``sedift_data.X``, with X in ``sedift_data.__all__`` (which
-    ``sedift_data/__init__.pyi`` defines). Any import of a submodule (``sedift_data.capture``,
-    ``sedift_data.shards._schema``, ...) is a problem, public or private, and so is a name
-    the face does not list.
+
+def _data_face_problems(path: pathlib.Path, module: str | None = None,
+                        allowed: tuple[str, ...] = (FACE,)) -> Iterator[str]:
+    """Where a file uses sedift_data other than through the ``allowed`` modules.
+
+    Allowed: ``from M import X`` with M in ``allowed`` and X in M's ``__all__``, and
+    ``import sedift_data`` then ``sedift_data.X`` with X in ``sedift_data.__all__``. Any other
+    module of sedift_data (``sedift_data.capture``, ``sedift_data.shards._schema``, ...) is a
+    problem, public or private, and so is a name that the module does not list.
     """
-    face = _face()
+    face = _public_names(FACE)
     how = "import it from sedift_data (a name it lacks goes into sedift_data/__init__.pyi)"
     for imp in _imports(path, module):
         where = f"{path}:{imp.lineno}"
-        if imp.module.startswith("sedift_data."):
+        if imp.module != FACE and not imp.module.startswith(FACE + "."):
+            continue
+        if imp.module not in allowed or (imp.module != FACE and not imp.names):
             yield f"{where}: imports the submodule {imp.module}; {how}"
-        elif imp.module == "sedift_data":
-            for name in imp.names:
-                if name not in face:
-                    yield f"{where}: sedift_data.{name} is not in sedift_data.__all__; {how}"
+            continue
+        public = _public_names(imp.module)
+        for name in imp.names:
+            if name not in public:
+                yield f"{where}: {imp.module}.{name} is not in {imp.module}.__all__; {how}"
     tree = ast.parse(path.read_text(), filename=str(path))
     for node in ast.walk(tree):
         if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                and node.value.id == "sedift_data" and node.attr not in face):
+                and node.value.id == FACE and node.attr not in face):
             yield (f"{path}:{node.lineno}: sedift_data.{node.attr} is not in "
                    f"sedift_data.__all__; {how}")
 
 
-@pytest.mark.parametrize("pkg", ["sedift_model", "sedift_cli"])
+@pytest.mark.parametrize("pkg", sorted(DATA_FACES))
 def test_model_and_cli_use_only_the_face_of_sedift_data(pkg: str) -> None:
-    problems = [p for path in _sources(pkg) for p in _data_face_problems(path)]
+    allowed = DATA_FACES[pkg]
+    problems = [p for path in _sources(pkg) for p in _data_face_problems(path, None, allowed)]
     assert not problems, "\n".join(problems)
 
 
@@ -232,7 +247,7 @@ def test_the_face_stub_and_the_package_agree() -> None:
         assert node.level == 1 and node.module, f"{stub}:{node.lineno}"
         assert all(a.asname in (None, a.name) for a in node.names), f"{stub}:{node.lineno}"
     named = {a.name for node in imports for a in node.names}
-    assert named and named <= _face()
+    assert named and named <= _public_names(FACE)
 
 
 def test_model_reads_no_hdf5_directly() -> None:
@@ -262,7 +277,7 @@ def test_the_checks_catch_violations(tmp_path: pathlib.Path) -> None:
     names = [i.module for i in imports]
     assert "torch" in names and "sedift_data.flir._exif" in names
     assert "sedift_model.sub" in names  # the relative import, made absolute
-    problems = "\n".join(_data_face_problems(probe, "sedift_model.probe"))
+    problems = "\n".join(_data_face_problems(probe, "sedift_model.probe"))  # the CLI's rule
     assert "submodule sedift_data.flir._exif" in problems  # a private submodule
     assert "submodule sedift_data.capture" in problems  # a public one: not the face either
     assert "submodule sedift_data.weather" in problems  # ``import sedift_data.x``
@@ -272,6 +287,13 @@ def test_the_checks_catch_violations(tmp_path: pathlib.Path) -> None:
     assert "sedift_data.hidden is not in" in problems  # an attribute of ``import sedift_data``
     assert "read_capture is not" not in problems and "open_dataset" not in problems
     assert len(problems.splitlines()) == 7, problems
+    kernel = tmp_path / "kernel.py"
+    kernel.write_text("from sedift_data.errors import SediftError, _hidden\n"
+                      "import sedift_data.atomic\n")
+    problems = "\n".join(_data_face_problems(kernel, "sedift_model.kernel", (FACE, *KERNEL)))
+    assert "sedift_data.errors._hidden is not in" in problems and "SediftError" not in problems
+    assert "submodule sedift_data.atomic" in problems  # ``import M`` hides what is used
+    assert "submodule sedift_data.errors" in "\n".join(_data_face_problems(kernel, "cli.kernel"))
 
 
 @pytest.mark.parametrize("module", ["sedift_data", "sedift_cli.data", "sedift_cli.model"])

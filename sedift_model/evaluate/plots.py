@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data import atomic_path
+from sedift_data.atomic import atomic_path
 from sedift_model.evaluate.report import FeatureResult
 
 __all__ = ["Example", "plot_examples", "plot_roc"]

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data import InputNotFoundError, SediftError, atomic_write_text
+from sedift_data.atomic import atomic_write_text
+from sedift_data.errors import InputNotFoundError, SediftError
 from sedift_model.evaluate.l1 import L1Table
 
 __all__ = [

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data import DatasetError, tqdm_disable
+from sedift_data.errors import DatasetError
 from sedift_model.evaluate.items import EvalItem, evaluate_items
 from sedift_model.evaluate.matching import MatchingConfig
 from sedift_model.evaluate.report import EvaluationReport, write_report_json
@@ -227,6 +227,8 @@ def evaluate(config: EvaluationConfig, *, progress: bool | None = None) -> Evalu
 
     def items() -> Any:
         from tqdm import tqdm
+
+        from sedift_data import tqdm_disable
 
         bar = tqdm(total=len(positions), desc="evaluate", unit="img",
                    disable=tqdm_disable(progress))

@@ -13,7 +13,7 @@ import os
 import pathlib
 from collections.abc import Sequence
 
-from sedift_data import atomic_write_text
+from sedift_data.atomic import atomic_write_text
 from sedift_model.evaluate.l1 import CATEGORIES, CATEGORY_TITLES
 from sedift_model.evaluate.matching import FEATURES
 from sedift_model.evaluate.report import DIRECTIONS, EvaluationReport, FeatureResult

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from sedift_data import atomic_path, atomic_write_text
+from sedift_data.atomic import atomic_path, atomic_write_text
 from sedift_model.predict.config import Predicted
 from sedift_model.predict.inputs import ResolvedInput
 

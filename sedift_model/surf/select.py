@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from sedift_data import SediftError
+from sedift_data.errors import SediftError
 from sedift_model.surf.core import IMPLEMENTATION, Surf, SurfConfig
 
 __all__ = ["SURF_IMPLS", "SurfImpl", "SurfUnavailableError", "create_surf", "surf_implementation"]

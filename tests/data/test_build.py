@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import datetime as dt
+import io
 import os
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -122,6 +124,21 @@ def test_rebuild_skips_every_shard_and_reproduces_the_checksums(
     summary = build_dataset(_config(flir_session, built, workers=2))
     assert summary.shards_built == 0 and summary.shards_skipped == len(before)
     assert manifest_checksums(built) == before
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_bars_reach_a_terminal_and_never_a_log(
+    flir_session: TinySession, built: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """progress=None (the default): a log file gets no carriage-return redraws."""
+    for err, drawn in ((io.StringIO(), False), (_Terminal(), True)):
+        monkeypatch.setattr(sys, "stderr", err)
+        build_dataset(_config(flir_session, built))  # a rebuild: the scan bar, no shard
+        assert ("\r" in err.getvalue()) == drawn and ("scan" in err.getvalue()) == drawn
 
 
 def test_a_fresh_build_elsewhere_gives_the_same_bytes(

@@ -143,7 +143,7 @@ def test_training_payload_keys_and_run_progress(tmp_path: pathlib.Path) -> None:
     progress = RunProgress(best_val_l1=0.2, best_epoch=3, bad_epochs=1, best_score=-5.0,
                            history=[{"epoch": 1}])
     common = {"network": config.network_config(), "state_dict": {}, "epoch": 3,
-              "config": config, "normalisation": norm, "progress": progress,
+              "config": config, "normalisation": norm, "run_progress": progress,
               "versions": {"sedift": "x", "torch": "y"}}
     best = training_payload(**common)  # type: ignore[arg-type]
     assert "optimizer" not in best and best["state"]["best_score"] == -5.0

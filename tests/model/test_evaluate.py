@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 import pathlib
+import sys
 from typing import Any
 
 import cv2
@@ -154,14 +157,21 @@ def test_evaluate_writes_report_tables_and_plots(tiny_run: dict[str, pathlib.Pat
     assert "Augmented, L1" in render_tables([again])
 
 
-def test_evaluate_thermal2rgb_and_limits(tiny_run: dict[str, pathlib.Path]) -> None:
-    report = evaluate(EvaluationConfig(
+def test_evaluate_thermal2rgb_and_limits(tiny_run: dict[str, pathlib.Path],
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    config = EvaluationConfig(
         checkpoint=tiny_run["regular-thermal2rgb"], data=tiny_run["data"], max_images=3,
-        matching=MatchingConfig(features=("orb",)), n_examples=0))
+        matching=MatchingConfig(features=("orb",)), n_examples=0)
+    log = io.StringIO()  # stderr sent to a file: no bar, no carriage-return redraws
+    monkeypatch.setattr(sys, "stderr", log)
+    report = evaluate(config)
+    assert "\r" not in log.getvalue() and "evaluate" not in log.getvalue()
     assert report.direction == "thermal2rgb"
     assert report.n_images == 3
     assert report.l1.l1_c is None
     assert set(report.matching) == {"orb"}
+    evaluate(dataclasses.replace(config, max_images=1), progress=True)  # asked for: drawn
+    assert "\r" in log.getvalue() and "evaluate" in log.getvalue()
 
 
 def test_evaluate_empty_split_is_a_clear_error(tiny_run: dict[str, pathlib.Path]) -> None:
