@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,14 +20,14 @@ from sedift_data.assemble.plan import Item, Scan, time_source_column
 from sedift_data.assemble.rejects import Reject
 
 
-def _scan(name: str, **kw: object) -> Scan:
+def _scan(name: str, **kw: Any) -> Scan:
     ref = CaptureRef(path=Path(f"/x/{name}.jpg"), source=f"captures/urban/{name}.jpg",
                      kind="flir", name=name, category="urban", group="captures/urban")
-    return Scan(ref=ref, sha256=name * 4, time_source="flir-camerainfo", **kw)  # type: ignore[arg-type]
+    return Scan(ref=ref, sha256=name * 4, time_source="flir-camerainfo", **kw)
 
 
-def _config(**kw: object) -> BuildConfig:
-    return BuildConfig(capture_dirs=("c",), rig="r.json", out="o", **kw)  # type: ignore[arg-type]
+def _config(**kw: Any) -> BuildConfig:
+    return BuildConfig(capture_dirs=("c",), rig="r.json", out="o", **kw)
 
 
 def test_positions_and_zones_travel_as_typed_values() -> None:
