@@ -27,8 +27,7 @@ from sedift_data.errors import (
     WeatherUnavailableError,
 )
 from sedift_data.metadata import Position
-from sedift_data.weather import WeatherClient, WeatherQuery, resolve_capture_time
-from sedift_data.weather.timezones import ZoneSource
+from sedift_data.weather import WeatherClient, WeatherQuery, ZoneSource, resolve_capture_time
 
 __all__ = ["Candidate", "attach_weather", "decide", "resolve_time"]
 

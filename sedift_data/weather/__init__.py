@@ -11,11 +11,12 @@ from sedift_data.weather.client import PrefetchStats, SpanFailure, WeatherClient
 from sedift_data.weather.config import WeatherConfig
 from sedift_data.weather.history import ALIGNMENT, HOURS, WeatherHistory, WeatherQuery
 from sedift_data.weather.store import WeatherStore
-from sedift_data.weather.timezones import resolve_capture_time
+from sedift_data.weather.timezones import TIME_SOURCES, ZoneSource, resolve_capture_time
 
 __all__ = [
     "ALIGNMENT",
     "HOURS",
+    "TIME_SOURCES",
     "PrefetchStats",
     "SpanFailure",
     "WeatherClient",
@@ -23,5 +24,6 @@ __all__ = [
     "WeatherHistory",
     "WeatherQuery",
     "WeatherStore",
+    "ZoneSource",
     "resolve_capture_time",
 ]
