@@ -4,6 +4,9 @@ Public names are re-exported lazily (``lazy_loader``, the scikit-image pattern),
 ``import sedift_data`` stays cheap (no OpenCV, pandas or h5py until a name that needs them is
 used). ``__init__.pyi`` lists every public name with the submodule that defines it: it is both
 what type checkers read (real signatures, not ``Any``) and what the lazy loader imports from.
+These names are the package's face: the CLI imports sedift_data only from here (and
+``sedift_model`` from here and the kernel modules ``errors``, ``atomic``, ``serde``,
+``progress``; tests/test_boundaries.py checks both).
 This package never imports torch or click.
 """
 
