@@ -17,11 +17,17 @@ __all__ = [
     "Position",
     "PositionSource",
     "TimeSource",
+    "ZoneSource",
     "format_utc_offset",
 ]
 
 TimeSource = Literal["flir-camerainfo", "exif", "csv"]
 """Where a capture's time came from: FLIR CameraInfo, EXIF DateTimeOriginal, the pairs CSV."""
+
+ZoneSource = Literal["utc", "gps-position", "default-tz"]
+"""How a capture's instant was found (:func:`sedift_data.resolve_capture_time`): an aware time
+as is (``utc``), a local time in the zone at its position (``gps-position``) or in the zone the
+user named (``default-tz``)."""
 
 PositionSource = Literal["flir-gps", "exif", "csv"]
 """Where a capture's position came from: the FLIR GPS record, EXIF GPS, the pairs CSV."""

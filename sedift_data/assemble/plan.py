@@ -25,9 +25,8 @@ import numpy.typing as npt
 from sedift_data import __version__
 from sedift_data.assemble.discover import CATEGORIES, CaptureRef
 from sedift_data.assemble.splits import SPLIT_NAMES
-from sedift_data.metadata import Position, TimeSource
+from sedift_data.metadata import Position, TimeSource, ZoneSource
 from sedift_data.shards._schema import SCHEMA_VERSION
-from sedift_data.weather import ZoneSource
 
 __all__ = [
     "DATASET_VERSION",
@@ -108,7 +107,7 @@ class Item:
     Attributes:
         time_utc: The capture instant (aware, UTC).
         time_source: Where the file's time came from, or None when it does not say.
-        zone_source: How the instant was found (:data:`~sedift_data.weather.ZoneSource`).
+        zone_source: How the instant was found (:data:`~sedift_data.metadata.ZoneSource`).
         position: The position the weather was fetched for.
         position_source: Where it came from.
     """

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import logging
 from datetime import UTC, datetime
-from typing import Literal, get_args
+from typing import get_args
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 from sedift_data.defaults import DEFAULT_TZ
 from sedift_data.errors import CaptureTimeError
-from sedift_data.metadata import Position
+from sedift_data.metadata import Position, ZoneSource
 
 __all__ = [
     "TIME_SOURCES",
@@ -20,10 +20,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
-ZoneSource = Literal["utc", "gps-position", "default-tz"]
-"""How :func:`resolve_capture_time` found the instant: an aware time as is (``utc``), a local
-time in the zone at the position (``gps-position``) or in ``default_tz`` (``default-tz``)."""
 
 #: The ``source`` values :func:`resolve_capture_time` returns.
 TIME_SOURCES: tuple[ZoneSource, ...] = get_args(ZoneSource)
