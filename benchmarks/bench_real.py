@@ -1,12 +1,11 @@
 """The recipe on real pairs: does the prediction help intermodal matching on real 8-bit data?
 
 Data: the real pre-aligned samples in ``../shared/samples/aligned/`` (LLVIP 44 and VIFB 21
-pairs), written as a dataset with the thermal image as 8-bit display intensity and a
-sequence-grouped split (LLVIP by scene, official train/test kept; VIFB by image): 42 train,
-3 val, 20 test pairs, written by ``benchmarks/aligned_samples.py`` through the public
-``ShardWriter`` (see :func:`make_samples_dataset` for why not ``import-aligned``). ``--data
-DIR`` takes any dataset instead, e.g. ``sedift-data import-aligned LLVIP/ --profile llvip
---split official+hash --size 240x320 --out data/llvip``.
+pairs), imported with ``sedift-data import-aligned`` (a pairs CSV puts both sets in one
+dataset; thermal as 8-bit display intensity; 480x640 grid, ``fit``) with a sequence-grouped
+split (LLVIP by scene, official train/test kept; VIFB by image): 42 train, 3 val, 20 test
+pairs (:func:`make_samples_dataset`). ``--data DIR`` takes any dataset instead, e.g.
+``sedift-data import-aligned LLVIP/ --profile llvip --split official+hash --out data/llvip``.
 
 Each variant is trained with ``sedift_model.train.train`` (the defaults of ``sedift train``
 unless the variant says otherwise) at ``--size`` (default 240x320) and ``--width`` (0.125) for
@@ -21,6 +20,13 @@ table of issue 16:
 
 with the ceiling (the real thermal blurred by 1 px) beside, and the CPU time of training.
 
+A second table judges what a user gets: the PNGs that ``sedift predict`` writes for the test
+split, read back and matched against the stored thermal images by a separate, plain OpenCV
+implementation of the protocol (:func:`plain_protocol`: gray, bilateral filter 9/75/75, the
+100 strongest keypoints, nearest neighbour without ratio test, correct within 5 px at the
+prediction's size; no percentile stretch), with the direct and inverted baselines on the same
+images.
+
 Run by hand: ``python benchmarks/bench_real.py`` (the default recipe, about 10 CPU-minutes at
 240x320 for 40 epochs on the samples), ``--variants l1-paper,default`` to compare variants in
 one run, ``--list`` for the variants.
@@ -29,10 +35,11 @@ one run, ``--list`` for the variants.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import hashlib
 import json
 import pathlib
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -61,24 +68,45 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
-def make_samples_dataset(out: pathlib.Path, size: str) -> pathlib.Path:
-    """The samples (LLVIP + VIFB) as one dataset, through ``benchmarks/aligned_samples.py``.
+def _vifb_split(name: str) -> str:
+    """VIFB images are each their own scene: a stable hash sends a third to test, two to val."""
+    digest = int(hashlib.sha256(name.encode()).hexdigest()[:8], 16) % 21
+    return "test" if digest < 7 else ("val" if digest < 9 else "train")
 
-    ``sedift-data import-aligned`` imports one dataset per run, and the LLVIP samples ship in
-    FusionGAN's ``{Train,Test}_LLVIP_{vi,ir}`` folders rather than the ``llvip`` profile's
-    ``{visible,infrared}/{train,test}``; so the two small sets are written together here, with
-    the same conventions (thermal as ``intensity``, sequence-grouped splits). For a full
-    dataset, import it with its profile and pass ``--data``.
-    """
-    note = "benchmarks/aligned_samples.py"
-    spec = importlib.util.spec_from_file_location(
-        "aligned_samples", pathlib.Path(__file__).with_name("aligned_samples.py"))
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    h, w = (int(v) for v in size.split("x"))
-    module.convert(SAMPLES, out, size_hw=(h, w))
-    print(f"data: {out} (written by {note})")
+
+def write_pairs_csv(samples: pathlib.Path, path: pathlib.Path) -> pathlib.Path:
+    """The LLVIP and VIFB samples as an ``import-aligned --pair-by csv`` list, with a
+    sequence-grouped split: LLVIP's official one (train = scene 01, test = scenes 19 and 20;
+    the scene is the stem's first two digits), VIFB by :func:`_vifb_split`."""
+    rows = ["rgb,thermal,key,split,sequence,category"]
+    for folder, split in (("Train", "train"), ("Test", "test")):
+        for vi in sorted((samples / "llvip" / f"{folder}_LLVIP_vi").glob("*.jpg")):
+            ir = vi.parent.parent / f"{folder}_LLVIP_ir" / vi.name
+            rows.append(f"{vi.relative_to(samples)},{ir.relative_to(samples)},llvip-{vi.stem},"
+                        f"{split},llvip-{vi.stem[:2]},urban")
+    for vi in sorted((samples / "vifb" / "input" / "VI").glob("*.jpg")):
+        ir = vi.parent.parent / "IR" / vi.name
+        rows.append(f"{vi.relative_to(samples)},{ir.relative_to(samples)},vifb-{vi.stem},"
+                    f"{_vifb_split(vi.stem)},vifb-{vi.stem},urban")
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def make_samples_dataset(out: pathlib.Path) -> pathlib.Path:
+    """Import the samples (LLVIP + VIFB) with ``sedift-data import-aligned`` as a user would:
+    generic mode with a pairs CSV (the two sets in one dataset, the split above), the default
+    480x640 grid and ``fit`` resize (padding marked not valid), thermal as 8-bit
+    ``intensity``. Training and evaluation then down-scale to ``--size``."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pairs = write_pairs_csv(SAMPLES.resolve(), out.parent / "pairs.csv")
+    exe = pathlib.Path(sys.executable).with_name("sedift-data")
+    cmd = [str(exe) if exe.exists() else "sedift-data", "import-aligned", str(SAMPLES.resolve()),
+           "--pair-by", "csv", "--pairs", str(pairs), "--dataset", "llvip+vifb",
+           "--no-progress", "--out", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"import-aligned failed ({done.returncode}):\n{done.stdout}{done.stderr}")
+    print(f"data: {out} (sedift-data import-aligned --pair-by csv --pairs {pairs})")
     return out
 
 
@@ -114,7 +142,79 @@ def run_variant(name: str, data: pathlib.Path, work: pathlib.Path, args: argpars
                 "share": res.correct_share, "correct": res.n_correct,
                 "matches": res.n_matches, "kp_per_img": res.keypoints_per_image,
                 "auc": res.auc, "images": res.n_images}
+    out["plain"] = judge_written(checkpoint, data, work / name / "predict")
     return out
+
+
+def _plain_features(img: Any, kind: str) -> tuple[Any, Any]:
+    import cv2
+
+    det = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create(nfeatures=500)
+    smooth = cv2.bilateralFilter(img, 9, 75, 75)
+    kps = sorted(det.detect(smooth, None), key=lambda k: -k.response)[:100]
+    return det.compute(smooth, kps)
+
+
+def plain_protocol(queries: list[Any], targets: list[Any], kind: str) -> dict[str, float]:
+    """Correct matches of uint8 ``queries`` against aligned uint8 ``targets`` (same sizes):
+    plain OpenCV, nearest neighbour, correct < 5 px. Returns share, correct, kp per image."""
+    import cv2
+    import numpy as np
+
+    correct = matches = keypoints = 0
+    for q, t in zip(queries, targets, strict=True):
+        kq, dq = _plain_features(q, kind)
+        kt, dt = _plain_features(t, kind)
+        keypoints += len(kq)
+        if dq is None or dt is None or not len(kq) or not len(kt):
+            continue
+        norm = cv2.NORM_L2 if kind == "sift" else cv2.NORM_HAMMING
+        found = cv2.BFMatcher(norm).match(dq, dt)
+        matches += len(found)
+        correct += sum(1 for m in found if np.hypot(
+            *(np.subtract(kq[m.queryIdx].pt, kt[m.trainIdx].pt))) < 5.0)
+    return {"share": correct / matches if matches else 0.0, "correct": correct,
+            "kp_per_img": keypoints / max(len(queries), 1)}
+
+
+def judge_written(checkpoint: pathlib.Path, data: pathlib.Path, out: pathlib.Path
+                  ) -> dict[str, Any]:
+    """``sedift predict`` on the test split, its PNGs judged by :func:`plain_protocol`."""
+    import cv2
+    import numpy as np
+
+    from sedift_data import open_dataset
+    from sedift_model.predict import PredictConfig, predict
+
+    result = predict(PredictConfig(checkpoint=checkpoint, inputs=(data,), split="test",
+                                   out=out, side_by_side=False, device="cpu"))
+    test = open_dataset(data).select(split="test")
+    pred, truth, gray = [], [], []
+    for item in result.items:
+        k = int(str(item.source).rsplit("#", 1)[1])  # "dataset/split#index"
+        p = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
+        h, w = p.shape[:2]
+        sample = test[k]
+        t = np.clip(np.rint(np.nan_to_num(sample.thermal)), 0, 255).astype(np.uint8)
+        g = cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2GRAY)
+        pred.append(p if p.dtype == np.uint8 else (p // 257).astype(np.uint8))
+        truth.append(cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA))
+        gray.append(cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA))
+    methods = {"no_prediction": gray, "inverted": [255 - g for g in gray], "prediction": pred}
+    return {f"{kind}.{name}": plain_protocol(q, truth, kind)
+            for kind in ("sift", "orb") for name, q in methods.items()}
+
+
+def plain_table(r: dict[str, Any]) -> str:
+    """Markdown rows of :func:`judge_written`'s figures."""
+    lines = ["", "written PNGs, plain protocol (no stretch, no ratio test):", "",
+             "| feature | method | correct % | correct | keypoints / img |",
+             "|---|---|---|---|---|"]
+    for key, m in r.items():
+        feature, method = key.split(".")
+        lines.append(f"| {feature.upper()} | {method} | {100 * m['share']:.1f} | "
+                     f"{m['correct']} | {m['kp_per_img']:.1f} |")
+    return "\n".join(lines) + "\n"
 
 
 def _ratio(a: float | None, b: float | None) -> str:
@@ -195,14 +295,14 @@ def main() -> int:
             print(f"no samples at {SAMPLES}; pass --data", file=sys.stderr)
             return 1
         else:
-            data = make_samples_dataset(work / "data", args.size)
+            data = make_samples_dataset(work / "data")
         print(f"size {args.size}, width {args.width}, {args.epochs} epochs, "
               f"{args.threads} thread(s), seed {args.seed}\n")
         results = []
         for name in names:
             r = run_variant(name, data, work, args)
             results.append(r)
-            print(target_table(r), flush=True)
+            print(target_table(r) + plain_table(r["plain"]), flush=True)
             (work / f"{name}.json").write_text(json.dumps(r, indent=1))
     finally:
         if args.out is None:

@@ -94,8 +94,11 @@ def predict(
     An augmented network needs each input's 72-hour weather history: from --history, from
     --time/--lat/--lon, or from a capture's own time and GPS position.
 
-    Writes NAME.tiff (float32: °C for thermal, gray levels 0..255 for RGB), NAME.png (16-bit:
-    centi-kelvin for thermal, gray * 257 for RGB), NAME_side.png and predictions.csv.
+    Writes NAME.tiff (float32: °C, counts or 0..255 intensity for thermal, as the
+    training data held it; gray levels 0..255 for RGB), NAME.png (16-bit centi-kelvin for °C
+    thermal, 16-bit counts; 8-bit for intensity thermal and gray), NAME_side.png and
+    predictions.csv. Intensity (8-bit AGC) predictions are stretched per image like the
+    training targets.
     """
     from sedift_data import WeatherConfig
     from sedift_model import PredictConfig

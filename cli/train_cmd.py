@@ -143,6 +143,14 @@ from sedift_cli._types import NumberTuple
     help="Dropout on the skip connections (the paper: much higher than elsewhere).",
 )
 @click.option(
+    "--head",
+    type=click.Choice(["direct", "affine"]),
+    default="direct",
+    show_default=True,
+    help="Output head: 'direct' (the paper's 1x1 conv and tanh) or 'affine' (a smooth gain "
+    "and offset applied to the input image, so the prediction keeps the input's edges).",
+)
+@click.option(
     "--target-range",
     type=NumberTuple(2, metavar="LO,HI"),
     default=None,

@@ -24,6 +24,7 @@ __all__ = [
 Direction = Literal["rgb2thermal", "thermal2rgb"]
 Arch = Literal["regular", "augmented"]
 LossName = Literal["l1", "l1+cgan"]
+Head = Literal["direct", "affine"]
 NormaliseMode = Literal["auto", "fixed", "per-image"]
 Monitor = Literal["l1", "sift"]
 
@@ -48,6 +49,7 @@ RESUME_FIXED_FIELDS = (
     "width",
     "dropout",
     "skip_dropout",
+    "head",
     "size",
     "target_range",
     "normalise",
@@ -81,6 +83,8 @@ class NetworkConfig:
         dropout: Dropout on the coding and after each decoder stage.
         skip_dropout: Dropout on the skip connections.
         negative_slope: Leaky ReLU slope.
+        head: ``"direct"`` (the paper's 1x1 conv and tanh) or ``"affine"`` (a smooth gain and
+            offset applied to the input image: the prediction keeps the input's edges).
     """
 
     arch: Arch = "regular"
@@ -88,8 +92,11 @@ class NetworkConfig:
     dropout: float = 0.1
     skip_dropout: float = 0.5
     negative_slope: float = 0.2
+    head: Head = "direct"
 
     def __post_init__(self) -> None:
+        if self.head not in ("direct", "affine"):
+            raise ValueError(f"head must be 'direct' or 'affine', got {self.head!r}")
         if self.arch not in ("regular", "augmented"):
             raise ValueError(f"arch must be 'regular' or 'augmented', got {self.arch!r}")
         if not (self.width > 0 and math.isfinite(self.width)):
@@ -109,6 +116,7 @@ class NetworkConfig:
             dropout=self.dropout,
             skip_dropout=self.skip_dropout,
             negative_slope=self.negative_slope,
+            head=self.head,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -130,7 +138,7 @@ class TrainConfig:
         out: Run folder (metrics.csv, config.json, loss_curve.png, best.pt, last.pt).
         direction: ``"rgb2thermal"`` (predict °C from the gray RGB image) or
             ``"thermal2rgb"`` (predict the gray image from the thermal one).
-        arch, width, dropout, skip_dropout: The network (see :class:`NetworkConfig`).
+        arch, width, dropout, skip_dropout, head: The network (see :class:`NetworkConfig`).
         loss: ``"l1"`` (beta = 0) or ``"l1+cgan"`` (adds the PatchGAN, weight ``beta``).
         alpha: Weight of the masked L1 term (paper: 100).
         beta: Weight of the cGAN term when ``loss="l1+cgan"`` (paper: 1).
@@ -194,6 +202,7 @@ class TrainConfig:
     width: float = 1.0
     dropout: float = 0.1
     skip_dropout: float = 0.5
+    head: Head = "direct"
     size: tuple[int, int] | None = None
     target_range: tuple[float, float] | None = None
     augment: bool = True
@@ -285,7 +294,8 @@ class TrainConfig:
     def network_config(self) -> NetworkConfig:
         """The :class:`NetworkConfig` this run trains."""
         return NetworkConfig(
-            arch=self.arch, width=self.width, dropout=self.dropout, skip_dropout=self.skip_dropout
+            arch=self.arch, width=self.width, dropout=self.dropout,
+            skip_dropout=self.skip_dropout, head=self.head,
         )
 
     @property

@@ -64,6 +64,11 @@ GLOBAL_DIM = 72
 SIZE_MULTIPLE = 32
 
 Arch = Literal["regular", "augmented"]
+Head = Literal["direct", "affine"]
+#: The affine head's coefficient maps are averaged over cells of this many pixels (a side),
+#: then interpolated back: the prediction's edges are the input's, its polarity and offset
+#: change only over a few pixels.
+AFFINE_CELL_PX = 4
 
 
 def _scaled(channels: int, width: float) -> int:
@@ -130,6 +135,7 @@ class SediftUNet(nn.Module):
         dropout: Dropout rate on the coding and after each decoder stage.
         skip_dropout: Dropout rate on the skip connections (the paper: "much higher").
         negative_slope: Slope of the leaky ReLUs.
+        head: ``"direct"`` or ``"affine"`` (see :func:`build_network`).
 
     Raises:
         ValueError: For a non-positive width or channel count, or a rate outside [0, 1).
@@ -145,8 +151,13 @@ class SediftUNet(nn.Module):
         dropout: float = 0.1,
         skip_dropout: float = 0.5,
         negative_slope: float = 0.2,
+        head: Head = "direct",
     ) -> None:
         super().__init__()
+        if head not in ("direct", "affine"):
+            raise ValueError(f"head must be 'direct' or 'affine', got {head!r}")
+        if head == "affine" and in_channels != out_channels:
+            raise ValueError("the affine head needs as many input as output channels")
         if in_channels < 1 or out_channels < 1:
             raise ValueError(f"channel counts must be >= 1, got {in_channels}, {out_channels}")
         if global_dim < 0:
@@ -163,6 +174,7 @@ class SediftUNet(nn.Module):
         self.dropout_rate = float(dropout)
         self.skip_dropout_rate = float(skip_dropout)
         self.negative_slope = float(negative_slope)
+        self.head_kind: Head = head
 
         enc_widths = [[_scaled(c, width) for c in block] for block in ENCODER_WIDTHS]
         dec_widths = [[_scaled(c, width) for c in stage] for stage in DECODER_WIDTHS]
@@ -198,7 +210,7 @@ class SediftUNet(nn.Module):
             )
             self.decoder.append(stage)
             ch = stage.out_channels
-        self.head = nn.Conv2d(ch, out_channels, 1)
+        self.head = nn.Conv2d(ch, out_channels * (2 if head == "affine" else 1), 1)
         self._init_weights()
 
     def _init_weights(self) -> None:
@@ -246,7 +258,7 @@ class SediftUNet(nn.Module):
         if pad_h or pad_w:
             top, left = pad_h // 2, pad_w // 2
             x = F.pad(x, (left, pad_w - left, top, pad_h - top), mode="replicate")
-
+        network_input = x
         skips = []
         for block in self.encoder:
             x = block(x)
@@ -266,10 +278,24 @@ class SediftUNet(nn.Module):
 
         for stage, skip in zip(self.decoder, reversed(skips), strict=True):
             x = stage(x, skip)
-        out = torch.tanh(self.head(x))
+        out = self.head(x)
+        if self.head_kind == "affine":
+            out = self._affine(out, network_input)
+        out = torch.tanh(out)
         if pad_h or pad_w:
             out = out[..., top : top + height, left : left + width]
         return out
+
+
+    def _affine(self, coefficients: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
+        """``a * image + b`` with ``a``, ``b`` (the head's two halves) smoothed over cells of
+        :data:`AFFINE_CELL_PX` pixels: (B, 2C, H, W), (B, C, H, W) -> (B, C, H, W)."""
+        cell = AFFINE_CELL_PX
+        size = coefficients.shape[-2:]
+        smooth = F.interpolate(F.avg_pool2d(coefficients, cell, ceil_mode=True), size=size,
+                               mode="bilinear", align_corners=False)
+        gain, offset = smooth.chunk(2, dim=1)
+        return gain * image + offset
 
 
 def build_network(
@@ -279,6 +305,7 @@ def build_network(
     dropout: float = 0.1,
     skip_dropout: float = 0.5,
     negative_slope: float = 0.2,
+    head: Head = "direct",
 ) -> SediftUNet:
     """Build the Se-DIFT network.
 
@@ -293,6 +320,9 @@ def build_network(
         dropout: Dropout on the coding and after each decoder stage.
         skip_dropout: Dropout on the skip connections.
         negative_slope: Leaky ReLU slope.
+        head: ``"direct"`` (the paper's: a 1x1 conv and tanh) or ``"affine"`` (the 1x1 conv
+            gives a gain and an offset map, smoothed over :data:`AFFINE_CELL_PX` cells; the
+            output is ``tanh(gain * input + offset)``, so its edges are the input's edges).
 
     Returns:
         The network in training mode; call it as ``net(x, weather)``.
@@ -308,4 +338,5 @@ def build_network(
         dropout=dropout,
         skip_dropout=skip_dropout,
         negative_slope=negative_slope,
+        head=head,
     )

@@ -174,6 +174,22 @@ class Normalisation:
         target = self.to_unit(values)
         return np.where(mask, target, 0.0).astype(np.float32), mask
 
+    def output_unit(self, raw: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+        """The network's raw output as the prediction, both (H, W) float in [-1, 1].
+
+        Fixed mapping: the output as it is. Per image: standardised again over ``valid``
+        pixels (:func:`standardise`), as every target was: 8-bit display thermal is stretched
+        per frame by the camera's AGC, and a network trained on such targets predicts the
+        layout but, being unsure, at a lower contrast (on the real samples about 40 % of the
+        targets' spread), which a detector reads as a low-contrast image with few keypoints.
+        """
+        out = np.asarray(raw, np.float32)
+        if not self.per_image:
+            return out
+        mask = np.ones(out.shape, bool) if valid is None else np.asarray(valid, bool)
+        again = standardise(np.where(mask, out, np.nan))
+        return np.where(mask, np.clip(np.nan_to_num(again), -1.0, 1.0), out).astype(np.float32)
+
     def to_unit(self, values: np.ndarray) -> np.ndarray:
         """Target units (°C or gray) -> [-1, 1], clipped."""
         span = self.target_hi - self.target_lo

@@ -15,7 +15,7 @@ import torch
 from sedift_data import open_dataset
 from sedift_model.checkpoint import save_checkpoint
 from sedift_model.config import TrainConfig
-from sedift_model.data import compute_normalisation
+from sedift_model.data import compute_normalisation, dataset_thermal_unit
 
 __all__ = ["write_untrained_checkpoint"]
 
@@ -29,6 +29,7 @@ def write_untrained_checkpoint(
     width: float = 0.0625,
     size_hw: tuple[int, int] | None = None,
     seed: int = 0,
+    head: Literal["direct", "affine"] = "direct",
 ) -> Path:
     """Write ``run/best.pt``: a freshly initialised network with the dataset's normalisation.
 
@@ -41,14 +42,18 @@ def write_untrained_checkpoint(
         width: Channel multiplier (small: CPU-fast).
         size_hw: Training size recorded in the config (None: as stored).
         seed: Torch seed of the initialisation.
+        head: The network's output head (``"direct"`` or ``"affine"``).
 
     Returns:
         The checkpoint path, loadable with ``sedift_model.load_checkpoint``.
     """
     cfg = TrainConfig(data=Path(data), out=Path(run), arch=arch, direction=direction,
-                      width=width, epochs=1, size=size_hw)
-    norm = compute_normalisation(open_dataset(data).select(split="train"),
-                                 direction=direction, target_range=cfg.target_range_for())
+                      width=width, epochs=1, size=size_hw, head=head)
+    train = open_dataset(data).select(split="train")
+    unit = dataset_thermal_unit(train)
+    norm = compute_normalisation(train, direction=direction,
+                                 target_range=cfg.target_range_for(unit), thermal_unit=unit,
+                                 per_image=cfg.per_image_for(unit))
     torch.manual_seed(seed)
     net = cfg.network_config().build()
     Path(run).mkdir(parents=True, exist_ok=True)

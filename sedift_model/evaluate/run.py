@@ -239,13 +239,14 @@ def evaluate(config: EvaluationConfig) -> EvaluationReport:
                 with torch.inference_mode():
                     pred = net(x, w).float().cpu().numpy()[:, 0]
                 for k, i in enumerate(chunk):
+                    raw = norm.output_unit(pred[k], batch[k]["mask"][0].numpy() > 0.5)
                     s = eds[i] if eds is not tds else batch[k]
                     index = int(s["index"])
                     yield EvalItem(
                         image_id=ids[index] if ids else str(index),
                         category=str(s["category"]),
                         input_unit=norm.input_to_unit(s["input"][0].numpy()),
-                        prediction=_to_grid(pred[k], eval_hw),
+                        prediction=_to_grid(raw, eval_hw),
                         target=s["target"][0].numpy(),
                         valid=s["mask"][0].numpy() > 0.5,
                         unit_to_c=scale_c,

@@ -14,9 +14,10 @@ Inputs (``PredictConfig.inputs``, mixed freely):
   their stored weather histories and ground truth.
 
 Outputs per image ``NAME`` in ``out``: ``NAME.tiff`` float32 in target units (°C, intensity or
-counts for thermal, gray levels 0..255 for RGB), ``NAME.png`` 16-bit (°C thermal: centi-kelvin,
-round((°C + 273.15) * 100); gray and 8-bit intensity thermal: level * 257, clipped to 0..255
-first; counts as they are), ``NAME_side.png`` (input, prediction, ground truth when known), and
+counts for thermal, gray levels 0..255 for RGB), ``NAME.png`` (°C thermal: 16-bit centi-kelvin,
+round((°C + 273.15) * 100); counts: 16-bit as they are; gray and 8-bit intensity thermal:
+8-bit levels, rounded and clipped to 0..255), ``NAME_side.png`` (input, prediction, ground
+truth when known), and
 one ``predictions.csv`` listing every input with its outputs, L1 (when the truth is known) or the
 reason it failed (per-input failures are recorded, the run carries on).
 """
@@ -107,7 +108,7 @@ def _predict_one(item: ResolvedInput, *, net: Any, norm: Any, size: tuple[int, i
         w = torch.from_numpy(norm.weather_vector(item.weather))[None].to(device)
     with torch.inference_mode():
         pred_unit = net(torch.from_numpy(np.ascontiguousarray(x))[None, None].to(device), w)
-    pred_unit = pred_unit.float().cpu().numpy()[0, 0]
+    pred_unit = norm.output_unit(pred_unit.float().cpu().numpy()[0, 0], valid)
     pred = norm.from_unit(pred_unit)  # °C or gray levels
     l1 = l1_c = None
     truth = None
@@ -130,9 +131,10 @@ def _predict_one(item: ResolvedInput, *, net: Any, norm: Any, size: tuple[int, i
         png = np.clip(np.rint((pred.astype(np.float64) + 273.15) * 100.0), 0, 65535)
     elif thermal_target and norm.thermal_unit == "counts":
         png = np.clip(np.rint(pred.astype(np.float64)), 0, 65535)
-    else:  # gray levels, or 8-bit display intensity: 0..255 -> 0..65535
-        png = np.clip(np.rint(pred.astype(np.float64) * 257.0), 0, 65535)
-    outputs["png"] = atomic_imwrite(out / f"{item.name}.png", png.astype(np.uint16))
+    else:  # gray levels, or 8-bit display intensity: an 8-bit image, as the data's own
+        png = np.clip(np.rint(pred.astype(np.float64)), 0, 255).astype(np.uint8)
+    outputs["png"] = atomic_imwrite(out / f"{item.name}.png",
+                                    png if png.dtype == np.uint8 else png.astype(np.uint16))
     if side:
         outputs["side"] = side_by_side(item, pred, truth, valid, hw, thermal_target, norm,
                                         out / f"{item.name}_side.png", l1)

@@ -182,3 +182,38 @@ def test_one_optimiser_step_reduces_the_loss(device: str) -> None:
     with torch.no_grad():
         after = loss().item()
     assert after < before
+
+
+def test_affine_head_applies_a_smooth_gain_and_offset_to_the_input() -> None:
+    # known answer: a head with zero weights and biases (gain g, offset b) gives tanh(g x + b)
+    net = build_network(width=0.0625, head="affine").eval()
+    assert net.head.out_channels == 2
+    with torch.no_grad():
+        net.head.weight.zero_()
+        net.head.bias.copy_(torch.tensor([-0.5, 0.25]))
+    x = torch.randn(1, 1, 40, 50)  # padded to 64x64 inside: the gain applies to the input
+    y = net(x)
+    torch.testing.assert_close(y, torch.tanh(-0.5 * x + 0.25), atol=1e-6, rtol=0)
+    # one extra output channel of the 1x1 head: in_channels + 1 parameters more than direct
+    direct = build_network(width=0.0625)
+    extra = sum(p.numel() for p in net.parameters()) - sum(p.numel() for p in direct.parameters())
+    assert extra == net.head.in_channels + 1
+
+
+def test_affine_head_edges_are_the_inputs_edges() -> None:
+    # a step edge in the input stays a step in the output, whatever the (smooth) coefficients
+    torch.manual_seed(0)
+    net = build_network(width=0.0625, head="affine").eval()
+    x = torch.zeros(1, 1, 32, 32)
+    x[..., 16:] = 2.0
+    with torch.no_grad():
+        net.head.bias.copy_(torch.tensor([0.4, 0.0]))  # random weights, a gain around 0.4
+        y = net(x)[0, 0]
+    step = (y[:, 16] - y[:, 15]).abs()
+    inside = (y[:, 20] - y[:, 19]).abs()
+    assert float(step.min()) > 5 * float(inside.max())
+
+
+def test_unknown_head_is_refused() -> None:
+    with pytest.raises(ValueError, match="head must be 'direct' or 'affine'"):
+        build_network(head="residual")  # type: ignore[arg-type]

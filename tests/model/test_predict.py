@@ -136,7 +136,8 @@ def test_regular_network_needs_no_weather_and_wrong_kinds_are_recorded(
     gray = cv2.imread(str(item.outputs["tiff"]), cv2.IMREAD_UNCHANGED)
     png = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
     assert 0 <= gray.min() and gray.max() <= 255
-    np.testing.assert_allclose(png / 257.0, gray, atol=0.003)
+    assert png.dtype == np.uint8  # gray levels: an 8-bit image
+    np.testing.assert_array_equal(png, np.clip(np.rint(gray), 0, 255).astype(np.uint8))
 
 
 def test_paired_capture_is_registered_and_has_ground_truth(

@@ -79,3 +79,46 @@ def test_augmented_refuses_a_dataset_without_weather(tmp_path: pathlib.Path) -> 
     ds = _dataset(tmp_path, "intensity", weather=False)
     with pytest.raises(DatasetError, match=r"augmented network needs .* weather"):
         require_weather(ds, path=tmp_path)
+
+
+def test_per_image_output_is_standardised_again(tmp_path: pathlib.Path) -> None:
+    ds = _dataset(tmp_path, "intensity")
+    norm = compute_normalisation(ds, direction="rgb2thermal", target_range=(0.0, 255.0),
+                                 per_image=True)
+    raw = np.linspace(-0.2, 0.1, 12 * 16, dtype=np.float32).reshape(12, 16)
+    valid = np.ones((12, 16), bool)
+    valid[:, :3] = False
+    out = norm.output_unit(raw, valid)
+    v = raw[valid]
+    np.testing.assert_allclose(out[valid], (v - v.mean()) / v.std() / 3.0, atol=1e-5)
+    np.testing.assert_array_equal(out[~valid], raw[~valid])  # what the camera did not see
+    fixed = compute_normalisation(ds, direction="rgb2thermal", target_range=(0.0, 255.0))
+    np.testing.assert_array_equal(fixed.output_unit(raw, valid), raw)
+
+
+def test_intensity_prediction_is_an_8_bit_png_at_the_targets_contrast(
+        tmp_path: pathlib.Path) -> None:
+    import cv2
+
+    from sedift_model.checkpoint import load_checkpoint
+    from sedift_model.predict import PredictConfig, predict
+    from sedift_model.testing import write_untrained_checkpoint
+
+    _dataset(tmp_path / "data", "intensity")
+    ckpt = write_untrained_checkpoint(tmp_path / "data" / "train" / "urban-00000.h5",
+                                      tmp_path / "run")
+    norm = load_checkpoint(ckpt)[1].normalisation
+    assert norm.per_image  # the trainer's rule for 8-bit display thermal ("auto")
+    rng = np.random.default_rng(3)
+    rgb = np.clip(rng.normal(120, 40, (48, 64, 3)), 0, 255).astype(np.uint8)
+    cv2.imwrite(str(tmp_path / "street.png"), rgb)
+    item = predict(PredictConfig(checkpoint=ckpt, inputs=(tmp_path / "street.png",),
+                                 out=tmp_path / "out", side_by_side=False)).items[0]
+    assert item.ok, item.failure
+    png = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
+    tiff = cv2.imread(str(item.outputs["tiff"]), cv2.IMREAD_UNCHANGED)
+    assert png.dtype == np.uint8 and png.shape == tiff.shape
+    np.testing.assert_array_equal(png, np.clip(np.rint(tiff), 0, 255).astype(np.uint8))
+    # an untrained network's output is nearly flat; standardised again it has the spread of
+    # the training targets (target_std, up to the 3-sigma clip)
+    assert float(tiff.std()) == pytest.approx(norm.target_std, rel=0.1)
