@@ -63,6 +63,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
             "disc_channels": 16},
     "fixed-l1-paper": {"loss": "l1", "gamma": 0.0, "skip_dropout": 0.5, "dropout": 0.1,
                        "normalise": "fixed"},
+    # the affine head: a smooth gain/offset on the input image (edges are the input's)
+    "affine-grad": {"head": "affine", "gamma": 100.0, "skip_dropout": 0.0, "dropout": 0.0},
     "l1-grad-noaug": {"loss": "l1", "gamma": 100.0, "skip_dropout": 0.0, "dropout": 0.0,
                       "augment": False},
 }
@@ -217,6 +219,54 @@ def plain_table(r: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
+    """What a prediction must get right: :func:`plain_protocol` scores of made-up
+    "predictions" built from the real test thermal images (blurred, at low contrast, their
+    coarse layout with the visible image's fine detail), as a markdown table."""
+    import cv2
+    import numpy as np
+
+    from sedift_data import open_dataset
+
+    h, w = size_hw
+    gray, truth = [], []
+    for sample in open_dataset(data).select(split="test"):
+        t = np.clip(np.rint(np.nan_to_num(sample.thermal)), 0, 255).astype(np.uint8)
+        truth.append(cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA))
+        gray.append(cv2.resize(cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2GRAY), (w, h),
+                               interpolation=cv2.INTER_AREA))
+
+    def blur(img: Any, sigma: float) -> Any:
+        return cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
+
+    def coarse_plus_detail(t: Any, g: Any, sigma: float) -> Any:
+        detail = g.astype(np.float32) - blur(g, sigma)
+        return np.clip(blur(t, sigma) + detail, 0, 255).astype(np.uint8)
+
+    made = {
+        "direct (gray)": gray,
+        "inverted gray": [255 - g for g in gray],
+        "truth blurred 1 px": [blur(t, 1).astype(np.uint8) for t in truth],
+        "truth blurred 3 px": [blur(t, 3).astype(np.uint8) for t in truth],
+        "truth at 30 % contrast": [(0.3 * t + 0.7 * t.mean()).astype(np.uint8) for t in truth],
+        "truth blurred 4 px only": [blur(t, 4).astype(np.uint8) for t in truth],
+        "truth blurred 4 px + gray detail": [coarse_plus_detail(t, g, 4)
+                                             for t, g in zip(truth, gray, strict=True)],
+        "truth blurred 8 px + gray detail": [coarse_plus_detail(t, g, 8)
+                                             for t, g in zip(truth, gray, strict=True)],
+    }
+    lines = [f"oracles on {len(truth)} test pairs at {h}x{w} (plain protocol):", "",
+             "| made-up prediction | SIFT % (correct, kp/img) | ORB % (correct, kp/img) |",
+             "|---|---|---|"]
+    for name, queries in made.items():
+        cells = []
+        for kind in ("sift", "orb"):
+            m = plain_protocol(queries, truth, kind)
+            cells.append(f"{100 * m['share']:.1f} ({m['correct']}, {m['kp_per_img']:.0f})")
+        lines.append(f"| {name} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
+
+
 def _ratio(a: float | None, b: float | None) -> str:
     if a is None or not b:
         return "-"
@@ -264,6 +314,9 @@ def main() -> int:
     p.add_argument("--variants", default="default",
                    help="comma-separated variants (see --list) [default: default]")
     p.add_argument("--list", action="store_true", help="print the variants and exit")
+    p.add_argument("--oracles", action="store_true",
+                   help="first print what made-up predictions from the real thermal images "
+                   "reach (blurred, low contrast, coarse layout + visible detail)")
     p.add_argument("--data", type=pathlib.Path, default=None,
                    help="a dataset to use instead of the samples (train/val/test splits)")
     p.add_argument("--size", default="240x320", help="HxW to train and evaluate at")
@@ -296,6 +349,9 @@ def main() -> int:
             return 1
         else:
             data = make_samples_dataset(work / "data")
+        if args.oracles:
+            size_hw = tuple(int(v) for v in args.size.split("x"))
+            print(oracles(data, (size_hw[0], size_hw[1])), flush=True)
         print(f"size {args.size}, width {args.width}, {args.epochs} epochs, "
               f"{args.threads} thread(s), seed {args.seed}\n")
         results = []
