@@ -9,7 +9,11 @@ from __future__ import annotations
 from sedift_data.calibration.boards import BoardSpec, Detection, detect_board
 from sedift_data.calibration.config import CalibrationConfig
 from sedift_data.calibration.pip import rig_from_pip, rig_from_pip_files
-from sedift_data.calibration.pipeline import calibrate_rig, run_calibration
+from sedift_data.calibration.pipeline import (
+    calibrate_rig,
+    calibrate_rig_from_views,
+    run_calibration,
+)
 from sedift_data.calibration.refine import refine_stereo
 from sedift_data.calibration.report import format_summary, write_report
 from sedift_data.calibration.result import CalibrationResult, write_calibration
@@ -28,6 +32,7 @@ __all__ = [
     "VerdictThresholds",
     "calibrate_camera",
     "calibrate_rig",
+    "calibrate_rig_from_views",
     "calibrate_stereo",
     "detect_board",
     "format_summary",

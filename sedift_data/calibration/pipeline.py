@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +15,7 @@ from sedift_data.calibration.result import CalibrationResult, board_coverage, wr
 from sedift_data.calibration.solutions import CameraSolution, StereoSolution
 from sedift_data.calibration.solve import calibrate_camera
 from sedift_data.calibration.verdict import Verdict, judge
-from sedift_data.calibration.views import detect_views, find_board_views
+from sedift_data.calibration.views import ViewDetection, detect_views, find_board_views
 from sedift_data.errors import CalibrationError
 from sedift_data.parallax import ParallaxTable, parallax_table
 from sedift_data.rig import Rig
@@ -27,6 +27,7 @@ __all__ = [
     "CalibrationResult",
     "Verdict",
     "calibrate_rig",
+    "calibrate_rig_from_views",
     "judge",
     "run_calibration",
     "write_calibration",
@@ -57,8 +58,6 @@ def calibrate_rig(
         CalibrationError: If no board is found anywhere, too few views have it, the pairs do
             not match, or a solve fails.
     """
-    import cv2
-
     root = Path(board_dir)
     sources, modalities = find_board_views(root)
     views = detect_views(
@@ -69,6 +68,37 @@ def calibrate_rig(
         subpix_win=config.subpix_win,
         progress=progress,
     )
+    return calibrate_rig_from_views(views, config, modalities=modalities, board_dir=root)
+
+
+def calibrate_rig_from_views(
+    views: Sequence[ViewDetection],
+    config: CalibrationConfig,
+    *,
+    modalities: tuple[str, ...],
+    board_dir: str | Path,
+) -> CalibrationResult:
+    """The solving half of :func:`calibrate_rig`: cameras, stereo, rig and verdict from views
+    whose boards were already detected (by :func:`~sedift_data.calibration.views.detect_views`,
+    or read back from a record of an earlier detection).
+
+    Args:
+        views: one :class:`ViewDetection` per board view, in name order.
+        config: the options (its detector options are not used here).
+        modalities: the cameras to calibrate (``("rgb", "thermal")`` for a rig).
+        board_dir: the folder the views came from (recorded in the result and named in errors).
+
+    Returns:
+        The result, as :func:`calibrate_rig` returns it for the same detections.
+
+    Raises:
+        CalibrationError: If no board is found anywhere, too few views have it, the pairs do
+            not match, or a solve fails.
+    """
+    import cv2
+
+    root = Path(board_dir)
+    sources = [v.source for v in views]
     found = {m: {v.name: v.detections[m] for v in views if m in v.detections} for m in modalities}
     if not any(found.values()):
         reasons = sorted({r for v in views for r in v.reasons.values()})
@@ -141,7 +171,7 @@ def calibrate_rig(
     result = CalibrationResult(
         config=config,
         board_dir=root,
-        views=views,
+        views=list(views),
         cameras=cameras,
         stereo=stereo,
         rig=None,

@@ -8,6 +8,9 @@ with the session's weather CSV and its true rig, for each point beyond 10 m:
   thermal pixel of its true thermal position, and
 * the shard's registered temperature at the point's output position equals the point's true
   temperature up to sensor noise.
+
+The same with a rig calibrated from the session's own boards (the demo's path) is in
+test_calibration_synth.py, beside that calibration.
 """
 
 from __future__ import annotations
@@ -113,67 +116,3 @@ def test_registered_thermal_matches_the_truth_beyond_10_m(session: dict) -> None
         assert np.median(err_c) < 0.15 and err_c.max() < 0.6, (cap["name"], err_c)
         n_points += len(far)
     assert n_points >= 20
-
-
-def test_with_a_rig_calibrated_from_the_sessions_boards(tmp_path: Path) -> None:
-    """The demo's path: synth -> calibrate (its boards) -> build-dataset -> compare with truth.
-
-    Measured (seed 0, 15 boards): median 0.82, max 1.20 stored thermal px beyond 10 m. The
-    median must stay under 1 stored px; the worst point under 1.5 stored px (0.4 px of the
-    160x120 sensor, which the FLIR One Pro stores upsampled 4x): the calibrated rotation
-    carries about 0.1 degree of error, what a 1 cm rig calibrated from 15 boards resolves.
-    """
-    from click.testing import CliRunner
-
-    from sedift_cli.data import cli
-
-    if "calibrate" not in cli.list_commands(None):  # type: ignore[arg-type]
-        pytest.skip("sedift-data calibrate is not installed")
-    result = synth_session(
-        tmp_path / "session", SynthConfig(captures=6, boards=15, seed=0), progress=False
-    )
-    truth = json.loads(result.truth_path.read_text())
-    board = truth["board"]
-    cols, rows = board["inner_corners"]
-    calib = CliRunner().invoke(
-        cli,
-        [
-            "calibrate",
-            str(tmp_path / "session" / "boards"),
-            "--corners",
-            f"{cols}x{rows}",
-            "--square-mm",
-            str(1000 * board["square_m"]),
-            "--out",
-            str(tmp_path / "rig.json"),
-        ],
-    )
-    assert calib.exit_code == 0, calib.output
-    build_dataset(
-        BuildConfig(
-            capture_dirs=(str(tmp_path / "session" / "captures"),),
-            rig=str(tmp_path / "rig.json"),
-            out=str(tmp_path / "data"),
-            weather=f"csv:{result.weather_path}",
-            store=str(tmp_path / "weather.sqlite"),
-            workers=1,
-        )
-    )
-    from sedift_data.rig import read_rig
-
-    rig = read_rig(tmp_path / "rig.json")
-    maps = Registrar(rig).maps_for(rig.rgb.size_wh, rig.thermal.size_wh)
-    upsample = truth["rig"]["thermal"]["size"][0] / truth["rig_native"]["thermal"]["size"][0]
-    errors = []
-    for cap in truth["captures"]:
-        far = [p for p in cap["points"] if p["depth_m"] > FAR_M]
-        if far:
-            out_xy = maps.output_from_rgb_xy(np.array([p["rgb_xy"] for p in far]))
-            mapped = np.column_stack(
-                [_sample(maps.thermal_map_x, out_xy), _sample(maps.thermal_map_y, out_xy)]
-            )
-            errors += list(np.hypot(*(mapped - np.array([p["thermal_xy"] for p in far])).T))
-    assert len(errors) >= 20
-    assert upsample == 4.0
-    assert np.median(errors) < 1.0, (np.median(errors), max(errors))
-    assert max(errors) < 1.5, (np.median(errors), max(errors))

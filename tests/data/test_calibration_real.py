@@ -3,10 +3,10 @@
 opencv_stereo_9x6: OpenCV's own stereo sample; the reference is "plain OpenCV calls", i.e.
 OpenCV's sample pipeline: findChessboardCorners + cornerSubPix with an 11 px half-window
 (``detector="classic", subpix_win=11``). Tolerances: 0.01 px RMS, 0.1 % in fx (the issue's).
-uav_rgbt_6x5_pairs47: a heated board seen by a 640x480 thermal camera and a visible camera, 47
-pairs (not simultaneous); with the defaults all 47 pairs are kept, the intrinsics match the
-plain-OpenCV reference (fx 1 %, principal point 3 sigma) and the refinement does not move the
-thermal camera beyond 3 sigma (issue 14).
+The default detector's end-to-end solve starts from its recorded detections
+(tests/fixtures/board_detections/, kept honest by image hashes, two views detected again here
+and the full detection as a ``slow`` test). uav_rgbt_6x5_pairs47 is in
+test_calibration_uav47.py.
 """
 
 from __future__ import annotations
@@ -14,15 +14,23 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import sys
 
 import cv2
 import numpy as np
 import pytest
 
 from sedift_data.calibration.boards import BoardSpec
-from sedift_data.calibration.pipeline import CalibrationConfig, calibrate_rig
+from sedift_data.calibration.pipeline import (
+    CalibrationConfig,
+    calibrate_rig,
+    calibrate_rig_from_views,
+)
 from sedift_data.calibration.solve import calibrate_camera, calibrate_stereo
 from sedift_data.calibration.views import detect_views, find_board_views
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "fixtures"))
+import board_detections as record
 
 
 def _version_key(available: list[str]) -> str:
@@ -121,13 +129,59 @@ def test_opencv_stereo_extrinsics_match_reference(stereo_9x6, reference) -> None
     np.testing.assert_allclose(st.t, ref["T"], atol=2e-3 * ref["T_norm"])
 
 
-def test_opencv_stereo_end_to_end_with_default_detector(stereo_9x6) -> None:
-    # the default detector and refinement on the same images
-    folder, board, _, _ = stereo_9x6
-    res = calibrate_rig(folder, CalibrationConfig(board=board))
+@pytest.fixture(scope="module")
+def recorded_9x6(shared_samples: pathlib.Path) -> tuple[dict, list]:
+    # the default detector's detections of these images (tests/fixtures/board_detections/):
+    # about 50 CPU-s to detect again, most of it the thermal variants on the right images
+    return record.read(shared_samples, "opencv_stereo_9x6")
+
+
+def test_the_9x6_record_describes_these_images(shared_samples: pathlib.Path, recorded_9x6) -> None:
+    doc, views = recorded_9x6
+    assert doc["images_sha256"] == record.image_hashes(shared_samples, "opencv_stereo_9x6"), (
+        record.REGENERATE
+    )
+    assert len(views) == 13 and all(set(v.detections) == {"rgb", "thermal"} for v in views)
+
+
+def test_the_default_detector_finds_the_recorded_9x6_corners_again(
+    shared_samples: pathlib.Path, recorded_9x6
+) -> None:
+    # 02: the right image's winner is a background-removed variant; 05: the left image's
+    # winner is the classic detector, the right one's SB-exhaustive
+    doc, views = recorded_9x6
+    want = [v for v in views if v.name in ("02", "05")]
+    assert [v.detections["thermal"].quality["variant"] for v in want] == ["bg19.7", "plain"]
+    got = record.detect(shared_samples, "opencv_stereo_9x6", ["02", "05"])
+    record.assert_same_detections(got, want, xy_tol_px=record.corner_tolerance_px(doc))
+
+
+def _end_to_end_default_checks(res) -> None:
     assert res.rig is not None and len(res.stereo.used) >= 11
     assert res.stereo.rms_px < 0.5
     assert float(np.linalg.norm(res.rig.t)) == pytest.approx(3.34, rel=0.02)
+
+
+def test_opencv_stereo_end_to_end_with_default_detector(stereo_9x6, recorded_9x6) -> None:
+    # the default detector (its recorded detections) and refinement on the same images
+    folder, board, _, _ = stereo_9x6
+    _, views = recorded_9x6
+    assert board == record.board("opencv_stereo_9x6")
+    config = CalibrationConfig(board=board)
+    res = calibrate_rig_from_views(views, config, modalities=("rgb", "thermal"), board_dir=folder)
+    _end_to_end_default_checks(res)
+
+
+@pytest.mark.slow
+def test_opencv_stereo_end_to_end_with_default_detection_of_every_image(
+    stereo_9x6, recorded_9x6
+) -> None:
+    # calibrate_rig itself, detecting every image: the record's detections and the same checks
+    folder, board, _, _ = stereo_9x6
+    doc, views = recorded_9x6
+    res = calibrate_rig(folder, CalibrationConfig(board=board))
+    record.assert_same_detections(res.views, views, xy_tol_px=record.corner_tolerance_px(doc))
+    _end_to_end_default_checks(res)
 
 
 def test_opencv_stereo_cli_recipe_reproduces_plain_opencv(stereo_9x6, reference) -> None:
@@ -147,50 +201,3 @@ def test_opencv_stereo_cli_recipe_reproduces_plain_opencv(stereo_9x6, reference)
     assert res.stereo.rms_px == pytest.approx(ref["rms"], abs=0.01)
     assert float(np.linalg.norm(res.rig.t)) == pytest.approx(ref["T_norm"], rel=0.001)
     assert res.stereo.refinement["requested"] == "none" and res.stereo.heldout_rms_px > 0
-
-
-@pytest.fixture(scope="module")
-def uav47(shared_samples: pathlib.Path, tmp_path_factory: pytest.TempPathFactory):
-    # the 47 RGB + thermal pairs with the command's defaults (the thermal files are those of
-    # uav_rgbt_6x5); detections and solves cached for the module
-    src = shared_samples / "calib" / "uav_rgbt_6x5_pairs47"
-    folder = tmp_path_factory.mktemp("uav47")
-    _link_pairs(src / "rgb_eighth", folder, "*.jpg", "rgb", "")
-    _link_pairs(src / "thermal", folder, "*.jpg", "thermal", "")
-    ref = json.loads((src / "reference.json").read_text())["result"]
-    config = CalibrationConfig(board=BoardSpec(corners=(6, 5), square_mm=100))
-    return calibrate_rig(folder, config), ref
-
-
-def test_uav47_defaults_keep_all_pairs_and_match_plain_opencv(uav47) -> None:
-    res, ref = uav47
-    assert len(res.views) == 47
-    for modality, name in (("rgb", "rgb_eighth"), ("thermal", "thermal")):
-        want = ref["cameras"][name]
-        sol = res.cameras[modality]
-        assert len(sol.used) == want["n_views"] == 47, sol.rejected
-        std = want["std_intrinsics"]
-        assert sol.camera.fx == pytest.approx(want["fx"], rel=0.01)
-        assert sol.camera.fy == pytest.approx(want["fy"], rel=0.01)
-        assert abs(sol.camera.cx - want["cx"]) < 3 * std["cx"], modality
-        assert abs(sol.camera.cy - want["cy"]) < 3 * std["cy"], modality
-    assert len(res.stereo.used) == 47
-    # the pairs are not simultaneous (reference stereo RMS 3.17 px): the baseline is no truth,
-    # but with the per-camera intrinsics kept the fixed-intrinsics solve is plain OpenCV's
-    st = ref["stereo"]["fix_intrinsic"]
-    assert res.stereo.refinement["in_sample_rms_px"]["fixed"] == pytest.approx(st["rms"], abs=0.05)
-
-
-def test_uav47_refinement_leaves_the_thermal_camera_within_3_sigma(uav47) -> None:
-    res, _ = uav47
-    mono = res.cameras["thermal"]
-    kept = res.rig.thermal
-    for k in ("fx", "fy", "cx", "cy"):
-        assert abs(getattr(kept, k) - getattr(mono.camera, k)) <= 3 * mono.std[k], k
-    info = res.stereo.refinement
-    assert info["requested"] == "thermal" and not info["accepted"]
-    assert info["max_shift_sigma"] > 3  # an unguarded refinement moves the thermal fx ~14 sigma
-    # the verdict says why: the pairs are not simultaneous and the refinement was rejected
-    reasons = " ".join(res.verdict.reasons)
-    assert res.verdict.level == "poor"
-    assert "non-simultaneous" in reasons and "refinement (thermal) rejected" in reasons

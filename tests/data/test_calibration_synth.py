@@ -5,7 +5,9 @@ against the true rig in truth.json.
 Targets (issue 4): focal lengths within 1 %, principal points within 2 px, R within 0.2 deg,
 and rgb_from_thermal mapping thermal pixels of points beyond 10 m to within 1 px of the true
 rig's mapping, measured on the 640x480 output grid (the dataset's RGB image; 1 output px =
-2.25 px of the stored 1080x1440 visible image).
+2.25 px of the stored 1080x1440 visible image). Then the demo's next step: the session's 6
+scene captures built into a dataset with that rig, registered within 1 stored thermal px of
+the truth (median) beyond 10 m.
 """
 
 from __future__ import annotations
@@ -13,12 +15,15 @@ from __future__ import annotations
 import json
 import pathlib
 
+import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from sedift_cli.data import cli
+from sedift_data.assemble.pipeline import BuildConfig, build_dataset
 from sedift_data.calibration._synthetic import mapping_errors_px
+from sedift_data.registration import Registrar
 from sedift_data.rig import Rig, read_rig
 
 
@@ -26,8 +31,10 @@ from sedift_data.rig import Rig, read_rig
 def session(tmp_path_factory: pytest.TempPathFactory) -> pathlib.Path:
     from sedift_data.synth import SynthConfig, synth_session
 
+    # seed 0; the boards do not depend on the number of scene captures (each job has its own
+    # random stream), the 6 captures are for the build with the calibrated rig
     out = tmp_path_factory.mktemp("synth_session") / "session"
-    synth_session(out, SynthConfig(captures=0, boards=15, workers=1, layout="flir"))
+    synth_session(out, SynthConfig(captures=6, boards=15, seed=0, workers=1, layout="flir"))
     return out
 
 
@@ -111,3 +118,58 @@ def test_detected_corners_match_the_true_corners(session: pathlib.Path) -> None:
     }
     assert rms["rgb"] < 0.3, rms  # visible px (1080x1440)
     assert rms["thermal"] < 0.75, rms  # stored thermal px (480x640) = 0.19 native px
+
+
+def _sample(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a float image at (N, 2) positions (x = column)."""
+    mx = xy[:, 0].astype(np.float32).reshape(1, -1)
+    my = xy[:, 1].astype(np.float32).reshape(1, -1)
+    out = cv2.remap(
+        image.astype(np.float32),
+        mx,
+        my,
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=np.nan,
+    )
+    return out.reshape(-1).astype(np.float64)
+
+
+def test_with_a_rig_calibrated_from_the_sessions_boards(
+    session: pathlib.Path, calibrated, tmp_path: pathlib.Path
+) -> None:
+    """The demo's path: synth -> calibrate (its boards) -> build-dataset -> compare with truth.
+
+    Measured (seed 0, 15 boards): median 0.82, max 1.20 stored thermal px beyond 10 m. The
+    median must stay under 1 stored px; the worst point under 1.5 stored px (0.4 px of the
+    160x120 sensor, which the FLIR One Pro stores upsampled 4x): the calibrated rotation
+    carries about 0.1 degree of error, what a 1 cm rig calibrated from 15 boards resolves.
+    """
+    _, _, _, out = calibrated
+    truth = json.loads((session / "truth.json").read_text())
+    build_dataset(
+        BuildConfig(
+            capture_dirs=(str(session / "captures"),),
+            rig=str(out / "rig.json"),
+            out=str(tmp_path / "data"),
+            weather=f"csv:{session / 'weather.csv'}",
+            store=str(tmp_path / "weather.sqlite"),
+            workers=1,
+        )
+    )
+    rig = read_rig(out / "rig.json")
+    maps = Registrar(rig).maps_for(rig.rgb.size_wh, rig.thermal.size_wh)
+    upsample = truth["rig"]["thermal"]["size"][0] / truth["rig_native"]["thermal"]["size"][0]
+    errors = []
+    for cap in truth["captures"]:
+        far = [p for p in cap["points"] if p["depth_m"] > 10.0]
+        if far:
+            out_xy = maps.output_from_rgb_xy(np.array([p["rgb_xy"] for p in far]))
+            mapped = np.column_stack(
+                [_sample(maps.thermal_map_x, out_xy), _sample(maps.thermal_map_y, out_xy)]
+            )
+            errors += list(np.hypot(*(mapped - np.array([p["thermal_xy"] for p in far])).T))
+    assert len(truth["captures"]) == 6 and len(errors) >= 20
+    assert upsample == 4.0
+    assert np.median(errors) < 1.0, (np.median(errors), max(errors))
+    assert max(errors) < 1.5, (np.median(errors), max(errors))
