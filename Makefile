@@ -32,11 +32,14 @@ lint: $(STAMP)
 TEST_WORKERS ?= $(shell $(PYTHON) -c 'import os; print(max(1, min(4, len(os.sched_getaffinity(0)))))')
 
 # ruff and mypy first, then pytest (with the docstring examples: --doctest-modules), one test
-# file per worker (--dist loadfile keeps a file's module-scoped fixtures in one process).
+# file per worker (--dist loadfile keeps a file's module-scoped fixtures in one process), the
+# files in collection order (--no-loadscope-reorder): tests/conftest.py starts the costliest first.
 test: lint
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
-# The long tests (full-width 480x640 forward pass, two-process DDP, ...), for a separate CI step.
+# The long tests (full-width 480x640 forward pass, two-process DDP, the full detection of the
+# real board sets against their records in tests/fixtures/board_detections/, ...), for a
+# separate CI step.
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 

@@ -14,9 +14,64 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHARED = pathlib.Path(os.environ.get("SEDIFT_SHARED", ROOT.parent / "shared"))
 
+# An xdist worker (`make test`: one per CPU) is one of as many busy processes as there are
+# cores, so its numerical libraries get one thread each: OpenBLAS/OpenMP (numpy, scipy, torch)
+# and OpenCV. Their spare threads only spin while waiting for a core the other worker holds.
+# Set here, before any test module imports numpy, cv2 or torch; the build's and Dask's worker
+# processes inherit it; a value set by the caller wins. Tests that want more threads set them.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+    os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
+
+
+# The costliest test files, with the seconds their tests took together in one xdist worker
+# (`--durations=0` of a 2-worker run, December 2026, summed per file; the machine was shared).
+# `make test` runs files whole on the workers (--dist loadfile) in collection order
+# (--no-loadscope-reorder), and pytest_collection_modifyitems below puts these first, longest
+# first: the run does not end waiting on one long file started last. An entry that is stale
+# (a file renamed or faster) changes only that order, never what runs.
+COSTLY_FILES_S = {
+    "tests/data/test_calibration_heated.py": 85,
+    "tests/data/test_build_scale.py": 52,
+    "tests/cli/test_train_cmd.py": 35,
+    "tests/data/test_calibration_synth.py": 34,
+    "tests/data/test_build.py": 32,
+    "tests/data/test_aligned_import.py": 26,
+    "tests/data/test_calibration_pipeline.py": 24,
+    "tests/data/test_calibration_real.py": 22,
+    "tests/data/test_build_resume.py": 22,
+    "tests/data/test_calibration_uav47.py": 18,
+    "tests/data/test_dataset_reader.py": 16,
+    "tests/model/test_train.py": 15,
+    "tests/data/test_synth_session.py": 13,
+    "tests/test_byte_identity.py": 12,
+    "tests/model/test_surf.py": 12,
+    "tests/data/test_build_synth.py": 10,
+    "tests/test_wheel.py": 10,
+    "tests/data/test_aligned_samples.py": 9,
+    "tests/model/test_surf_evaluate.py": 8,
+    "tests/cli/test_evaluate_cmd.py": 8,
+    "tests/model/test_evaluate.py": 7,
+}
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--device", default="cpu", help="torch device for model tests (cpu, cuda)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The files of :data:`COSTLY_FILES_S` first, longest first; the rest keep their order."""
+    root = pathlib.Path(str(config.rootpath))
+
+    def cost_s(item: pytest.Item) -> float:
+        try:
+            rel = item.path.resolve().relative_to(root).as_posix()
+        except ValueError:
+            return 0.0
+        return float(COSTLY_FILES_S.get(rel, 0))
+
+    items.sort(key=lambda item: -cost_s(item))  # stable: a file's tests stay in order
 
 
 def _is_loopback(address: Any) -> bool:
