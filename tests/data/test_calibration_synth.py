@@ -140,7 +140,8 @@ def test_with_a_rig_calibrated_from_the_sessions_boards(
 ) -> None:
     """The demo's path: synth -> calibrate (its boards) -> build-dataset -> compare with truth.
 
-    Measured (seed 0, 15 boards): median 0.82, max 1.20 stored thermal px beyond 10 m. The
+    Measured (seed 0, 15 boards; December 2026): median 0.44, max 0.76 stored thermal px
+    beyond 10 m (an earlier detector: 0.82 and 1.20). The
     median must stay under 1 stored px; the worst point under 1.5 stored px (0.4 px of the
     160x120 sensor, which the FLIR One Pro stores upsampled 4x): the calibrated rotation
     carries about 0.1 degree of error, what a 1 cm rig calibrated from 15 boards resolves.
