@@ -26,33 +26,25 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
 
 
 # The costliest test files, with the seconds their tests took together in one xdist worker
-# (`--durations=0` of a 2-worker run, December 2026, summed per file; the machine was shared).
-# `make test` runs files whole on the workers (--dist loadfile) in collection order
+# (`--durations=0` of `make test` on 2 workers, December 2026, summed per file; the machine was
+# shared). `make test` runs files whole on the workers (--dist loadfile) in collection order
 # (--no-loadscope-reorder), and pytest_collection_modifyitems below puts these first, longest
 # first: the run does not end waiting on one long file started last. An entry that is stale
 # (a file renamed or faster) changes only that order, never what runs.
 COSTLY_FILES_S = {
-    "tests/data/test_calibration_heated.py": 85,
-    "tests/data/test_build_scale.py": 52,
-    "tests/cli/test_train_cmd.py": 35,
+    "tests/data/test_calibration_heated.py": 92,
+    "tests/data/test_build_scale.py": 66,
     "tests/data/test_calibration_synth.py": 34,
-    "tests/data/test_build.py": 32,
-    "tests/data/test_aligned_import.py": 26,
-    "tests/data/test_calibration_pipeline.py": 24,
-    "tests/data/test_calibration_real.py": 22,
-    "tests/data/test_build_resume.py": 22,
-    "tests/data/test_calibration_uav47.py": 18,
-    "tests/data/test_dataset_reader.py": 16,
-    "tests/model/test_train.py": 15,
-    "tests/data/test_synth_session.py": 13,
-    "tests/test_byte_identity.py": 12,
-    "tests/model/test_surf.py": 12,
-    "tests/data/test_build_synth.py": 10,
-    "tests/test_wheel.py": 10,
-    "tests/data/test_aligned_samples.py": 9,
-    "tests/model/test_surf_evaluate.py": 8,
-    "tests/cli/test_evaluate_cmd.py": 8,
-    "tests/model/test_evaluate.py": 7,
+    "tests/cli/test_train_cmd.py": 32,
+    "tests/data/test_build.py": 23,
+    "tests/data/test_calibration_pipeline.py": 19,
+    "tests/data/test_build_resume.py": 16,
+    "tests/data/test_calibration_real.py": 12,
+    "tests/model/test_train.py": 10,
+    "tests/data/test_aligned_import.py": 9,
+    "tests/data/test_aligned_samples.py": 7,
+    "tests/data/test_calibration_uav47.py": 6,
+    "tests/data/test_synth_session.py": 6,
 }
 
 
