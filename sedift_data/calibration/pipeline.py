@@ -78,9 +78,12 @@ def calibrate_rig_from_views(
     modalities: tuple[str, ...],
     board_dir: str | Path,
 ) -> CalibrationResult:
-    """The solving half of :func:`calibrate_rig`: cameras, stereo, rig and verdict from views
-    whose boards were already detected (by :func:`~sedift_data.calibration.views.detect_views`,
-    or read back from a record of an earlier detection).
+    """The solving half of :func:`calibrate_rig`, from views whose boards were already detected.
+
+    Cameras, stereo, rig, parallax table and verdict, exactly as :func:`calibrate_rig` computes
+    them after its detection. The views come from
+    :func:`~sedift_data.calibration.views.detect_views`, or are read back from a record of an
+    earlier detection.
 
     Args:
         views: one :class:`ViewDetection` per board view, in name order.
