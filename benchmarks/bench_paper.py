@@ -139,11 +139,11 @@ def write_synth_dataset(root: pathlib.Path, *, captures: int, seed: int,
     return root / "data"
 
 
-# defaults per source: (train, val, test) images, size, epochs
+# defaults per source: (train, val, test) images, (H, W), epochs
 _DEFAULTS = {
-    "synth": ((48, 8, 24), "120x160", 200),
-    "materials": ((64, 8, 24), "64x96", 60),
-    "tiny": ((64, 8, 24), "64x96", 30),
+    "synth": ((48, 8, 24), (120, 160), 200),
+    "materials": ((64, 8, 24), (64, 96), 60),
+    "tiny": ((64, 8, 24), (64, 96), 30),
 }
 # settings shared by every source (both networks get the same)
 _COMMON = {"width": 0.125, "lr": 1e-3, "batch_size": 8, "dropout": 0.0}
@@ -216,12 +216,12 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
         (no prediction, regular, augmented)), ``{claim: holds}`` for the comparisons, step
         timings (s) and the :func:`blur_ceiling` table.
     """
-    from sedift_model.config import TrainConfig, parse_size
+    from sedift_model.config import TrainConfig
     from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
     from sedift_model.evaluate.compare import compare_reports
     from sedift_model.train import train
 
-    size = parse_size(args.size)
+    size = (int(args.size[0]), int(args.size[1]))
     work.mkdir(parents=True, exist_ok=True)
     times: dict[str, float] = {}
     t = time.perf_counter()
@@ -304,6 +304,8 @@ def main() -> int:
              if k not in ("source", "seeds", "out") and v is not None}
     if "split" in given:
         given["split"] = [int(v) for v in given["split"].split(",")]
+    if "size" in given:  # "HxW" on the command line, (H, W) from here on
+        given["size"] = tuple(int(v) for v in given["size"].lower().split("x"))
     args = default_args(cli.source, **given)
     seeds = [int(s) for s in cli.seeds.split(",")]
 
@@ -324,7 +326,8 @@ def main() -> int:
                 for f in ("sift", "orb")) + " |")
         print(flush=True)
 
-    print(f"Summary (RGB-Thermal, {args.source} data, {sum(args.split)} images {args.size}, "
+    size_text = f"{args.size[0]}x{args.size[1]}"
+    print(f"Summary (RGB-Thermal, {args.source} data, {sum(args.split)} images {size_text}, "
           f"{args.epochs} epochs, width {args.width}, lr {args.lr}, dropout {args.dropout})\n")
     print("| seed | measure | no prediction | Regular, L1 | Augmented, L1 | "
           "paper (none / reg / aug) |")

@@ -10,12 +10,14 @@ distortion is ``(k1, k2, p1, p2, k3)`` on normalised coordinates. Re-exported by
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+
+from sedift_data.serde import field_options, from_mapping, to_jsonable
 
 __all__ = ["Array", "Camera", "frozen_array"]
 
@@ -51,8 +53,8 @@ class Camera:
     """
 
     K: Array
-    dist: Array = field(default_factory=lambda: np.zeros(5))
-    size_wh: tuple[int, int]
+    dist: Array = field(default_factory=lambda: np.zeros(5), metadata=field_options(required=True))
+    size_wh: tuple[int, int] = field(metadata=field_options(key="size"))
 
     def __post_init__(self) -> None:
         K = frozen_array(self.K, (3, 3), "K")
@@ -173,19 +175,14 @@ class Camera:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready ``{"K": 3x3, "dist": [5], "size": [w, h]}``."""
-        return {"K": self.K.tolist(), "dist": self.dist.tolist(), "size": list(self.size_wh)}
+        return to_jsonable(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Camera:
         """Inverse of :meth:`to_dict`.
 
         Raises:
-            ValueError: On a missing key or a bad shape/value.
+            ValueError: On an unknown or missing key, or a bad shape/value
+                (:class:`~sedift_data.serde.MappingError` names the key).
         """
-        for key in ("K", "dist", "size"):
-            if key not in d:
-                raise ValueError(f"camera lacks {key!r} (needs K, dist, size)")
-        size = d["size"]
-        if not isinstance(size, Sequence) or len(size) != 2:
-            raise ValueError(f"camera size must be [w, h], got {size!r}")
-        return cls(K=d["K"], dist=d["dist"], size_wh=(size[0], size[1]))
+        return from_mapping(cls, d)

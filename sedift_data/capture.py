@@ -144,7 +144,7 @@ class CaptureSummary:
 
     def to_dict(self) -> dict[str, Any]:
         """The summary as plain JSON types."""
-        return self.data
+        return self.data  # hand-written: the summary is this dict, not the wrapper's fields
 
     def to_text(self) -> str:
         """A readable multi-line summary."""

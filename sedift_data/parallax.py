@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ import numpy.typing as npt
 from sedift_data.defaults import MIN_DEPTH_M, OUT_SIZE_WH
 from sedift_data.projection import project_points, thermal_points
 from sedift_data.rig import Camera, Rig
+from sedift_data.serde import field_options, to_jsonable
 
 __all__ = [
     "DEFAULT_DEPTHS_M",
@@ -42,6 +43,8 @@ __all__ = [
 
 OUTPUT_SIZE_WH = OUT_SIZE_WH  # the dataset's output grid (sedift_data.defaults), as (W, H)
 DEFAULT_DEPTHS_M = (1.0, MIN_DEPTH_M, 5.0, 10.0, 50.0)
+#: Written beside the parallax table in rig files, for their readers.
+PARALLAX_FORMULA = "e = f |(X t'z - Z t'x, Y t'z - Z t'y)| / (Z (Z + t'z)), t' = R^T t"
 
 
 def output_camera(rig: Rig, out_size_wh: tuple[int, int] = OUTPUT_SIZE_WH) -> Camera:
@@ -212,23 +215,15 @@ class ParallaxTable:
     """
 
     depths_m: tuple[float, ...]
-    bound_px: tuple[float, ...]
+    bound_px: tuple[float, ...] = field(metadata=field_options(round_to=4))
     tol_px: float
-    depth_below_tol_m: float
-    out_size_wh: tuple[int, int]
+    depth_below_tol_m: float = field(metadata=field_options(round_to=4))
+    out_size_wh: tuple[int, int] = field(metadata=field_options(key="out_size"))
     baseline_m: float
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form (the rig file's ``parallax`` field)."""
-        return {
-            "depths_m": list(self.depths_m),
-            "bound_px": [round(b, 4) for b in self.bound_px],
-            "tol_px": self.tol_px,
-            "depth_below_tol_m": round(self.depth_below_tol_m, 4),
-            "out_size": list(self.out_size_wh),
-            "baseline_m": self.baseline_m,
-            "formula": "e = f |(X t'z - Z t'x, Y t'z - Z t'y)| / (Z (Z + t'z)), t' = R^T t",
-        }
+        """JSON-ready form (the rig file's ``parallax`` field), with the formula for readers."""
+        return {**to_jsonable(self), "formula": PARALLAX_FORMULA}
 
 
 def parallax_table(

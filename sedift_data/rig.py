@@ -226,6 +226,7 @@ class Rig:
     # -- serialisation ---------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         """The rig-file JSON object (schema 1); homographies are written for information."""
+        # hand-written: a schema tag, values derived for readers (baseline, homography), extras
         out: dict[str, Any] = {
             "schema": RIG_SCHEMA_VERSION,
             "source": self.source,
@@ -255,6 +256,7 @@ class Rig:
         Raises:
             ValueError: On an unknown schema, a missing key, or a bad shape/value.
         """
+        # hand-written: unknown keys are kept (``extra``), null sections read as empty ones
         if not isinstance(d, Mapping):
             raise ValueError(f"a rig file holds a JSON object, got {type(d).__name__}")
         schema = d.get("schema")

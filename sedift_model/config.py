@@ -9,16 +9,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
+
+from sedift_data.serde import from_mapping, to_jsonable
 
 __all__ = [
     "DEFAULT_TARGET_RANGE",
     "THERMAL_RANGE_BY_UNIT",
     "NetworkConfig",
     "TrainConfig",
-    "parse_size",
 ]
 
 Direction = Literal["rgb2thermal", "thermal2rgb"]
@@ -53,22 +55,6 @@ RESUME_FIXED_FIELDS = (
     "normalise",
     "seed",
 )
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """Parse ``"HxW"`` (e.g. ``"96x128"``) into ``(H, W)``.
-
-    Raises:
-        ValueError: If it is not two positive integers joined by ``x``.
-    """
-    parts = text.lower().replace("*", "x").split("x")
-    try:
-        height, width = (int(p) for p in parts)
-    except ValueError:
-        raise ValueError(f"size must look like HxW, e.g. 96x128; got {text!r}") from None
-    if height < 1 or width < 1:
-        raise ValueError(f"size must be positive, got {text!r}")
-    return height, width
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,12 +99,16 @@ class NetworkConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict."""
-        return dataclasses.asdict(self)
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> NetworkConfig:
-        """Inverse of :meth:`to_dict` (unknown keys are an error)."""
-        return cls(**data)
+    def from_dict(cls, data: Mapping[str, Any]) -> NetworkConfig:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ValueError: For unknown keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, data)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -295,32 +285,16 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict (paths as strings, tuples as lists)."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, Path):
-                value = str(value)
-            elif isinstance(value, tuple):
-                value = list(value)
-            out[f.name] = value
-        return out
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+    def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
         """Inverse of :meth:`to_dict`.
 
         Raises:
-            ValueError: For unknown keys or invalid values.
+            ValueError: For unknown keys, wrongly typed or invalid values.
         """
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown TrainConfig keys: {sorted(unknown)}")
-        values = dict(data)
-        for name in ("size", "target_range"):
-            if values.get(name) is not None:
-                values[name] = tuple(values[name])
-        return cls(**values)
+        return from_mapping(cls, data)
 
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with some fields changed (validated again)."""

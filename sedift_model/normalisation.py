@@ -25,13 +25,14 @@ Per sample (``rgb2thermal``; ``thermal2rgb`` swaps the roles):
 
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sedift_data.errors import DatasetError
+from sedift_data.serde import from_mapping, to_jsonable
 
 __all__ = [
     "INPUT_SCALE",
@@ -243,12 +244,17 @@ class Normalisation:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict."""
-        return dataclasses.asdict(self)
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Normalisation:
-        """Inverse of :meth:`to_dict`."""
-        return cls(**data)
+    def from_dict(cls, data: Mapping[str, Any]) -> Normalisation:
+        """Inverse of :meth:`to_dict` (a checkpoint written before ``thermal_unit`` existed
+        reads as ``celsius``).
+
+        Raises:
+            ValueError: For unknown keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, data)
 
 
 def dataset_thermal_unit(dataset: Any) -> str:

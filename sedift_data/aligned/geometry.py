@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sedift_data.defaults import OUT_HW
+from sedift_data.serde import to_jsonable
 
 __all__ = [
     "RESIZE_POLICIES",
@@ -79,6 +80,7 @@ class Geometry:
             raise ValueError(f"resize must be one of {RESIZE_POLICIES}, got {self.resize!r}")
         if int(self.crop_border_px) < 0:
             raise ValueError(f"crop_border_px must be >= 0, got {self.crop_border_px}")
+        object.__setattr__(self, "crop_border_px", int(self.crop_border_px))
         if self.on_size_mismatch not in ("reject", "resize"):
             raise ValueError(f"on_size_mismatch must be reject or resize: {self.on_size_mismatch}")
         if self.rgb_from_thermal is not None:
@@ -91,14 +93,7 @@ class Geometry:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready dict (recorded in the manifest and the shards' ``registration`` attr)."""
-        return {
-            "size_hw": list(self.size_hw),
-            "resize": self.resize,
-            "crop_border_px": int(self.crop_border_px),
-            "rgb_from_thermal": None if self.rgb_from_thermal is None
-            else [list(r) for r in self.rgb_from_thermal],
-            "on_size_mismatch": self.on_size_mismatch,
-        }
+        return to_jsonable(self)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -10,11 +10,14 @@ circle grids. Points are returned row-major in OpenCV's order; object points are
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+
+from sedift_data.serde import field_options, from_mapping, to_jsonable
 
 __all__ = ["BOARD_KINDS", "BoardSpec", "Detection", "detect_board"]
 
@@ -37,8 +40,9 @@ class BoardSpec:
     """
 
     kind: BoardKind = "chessboard"
-    corners: tuple[int, int] = (9, 6)
-    square_mm: float = 25.0
+    corners: tuple[int, int] = field(default=(9, 6), metadata=field_options(required=True))
+    square_mm: float = field(default=25.0, metadata=field_options(required=True))
+
     marker_mm: float | None = None
     dictionary: str = "DICT_4X4_50"
 
@@ -88,25 +92,19 @@ class BoardSpec:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (the rig file's ``board`` field)."""
-        out: dict[str, Any] = {
-            "kind": self.kind,
-            "corners": list(self.corners),
-            "square_mm": self.square_mm,
-        }
-        if self.kind == "charuco":
-            out.update(marker_mm=self.marker_mm, dictionary=self.dictionary)
+        out = to_jsonable(self)
+        if self.kind != "charuco":  # the marker and its dictionary belong to ChArUco only
+            del out["marker_mm"], out["dictionary"]
         return out
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> BoardSpec:
-        """Inverse of :meth:`to_dict`."""
-        return cls(
-            kind=d.get("kind", "chessboard"),
-            corners=(int(d["corners"][0]), int(d["corners"][1])),
-            square_mm=float(d["square_mm"]),
-            marker_mm=d.get("marker_mm"),
-            dictionary=d.get("dictionary", "DICT_4X4_50"),
-        )
+    def from_dict(cls, d: Mapping[str, Any]) -> BoardSpec:
+        """Inverse of :meth:`to_dict` (``corners`` and ``square_mm`` are required).
+
+        Raises:
+            ValueError: On an unknown or missing key, a wrongly typed or an invalid value.
+        """
+        return from_mapping(cls, d)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from sedift_data.calibration.boards import BoardSpec
 from sedift_data.defaults import MIN_DEPTH_M, OUT_SIZE_WH
 from sedift_data.parallax import DEFAULT_DEPTHS_M
+from sedift_data.serde import from_mapping, to_jsonable
 
 __all__ = ["CalibrationConfig"]
 
@@ -84,21 +85,14 @@ class CalibrationConfig:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
-        d = asdict(self)
-        d["board"] = self.board.to_dict()
-        d["out_size_wh"] = list(self.out_size_wh)
-        d["depths_m"] = list(self.depths_m)
-        return d
+        """JSON-ready form (the board by :meth:`BoardSpec.to_dict`)."""
+        return to_jsonable(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> CalibrationConfig:
-        """Inverse of :meth:`to_dict`."""
-        kw = dict(d)
-        if "board" in kw:
-            kw["board"] = BoardSpec.from_dict(kw["board"])
-        if "out_size_wh" in kw:
-            kw["out_size_wh"] = tuple(kw["out_size_wh"])
-        if "depths_m" in kw:
-            kw["depths_m"] = tuple(kw["depths_m"])
-        return cls(**kw)
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ValueError: On an unknown key, a wrongly typed or an invalid value.
+        """
+        return from_mapping(cls, d)

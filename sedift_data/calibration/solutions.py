@@ -14,10 +14,12 @@ import numpy as np
 import numpy.typing as npt
 
 from sedift_data.rig import Camera
+from sedift_data.serde import field_options, to_jsonable
 
 __all__ = ["DIST_NAMES", "INTRINSIC_NAMES", "CameraSolution", "StereoSolution"]
 
 Array = npt.NDArray[np.float64]
+_DETAIL = field_options(skip=True)  # kept in memory, left out of the JSON summaries
 DIST_NAMES = ("k1", "k2", "p1", "p2", "k3")
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", *DIST_NAMES)
 
@@ -31,8 +33,9 @@ class CameraSolution:
         rms_px: overall reprojection RMS of the used views, pixels.
         std: standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3.
         per_view_px: per-view reprojection RMS (used views, final solve).
-        rejected: dropped views and why.
         used: names of the views used.
+        rejected: dropped views and why.
+
         rvecs, tvecs: board pose per used view (board -> camera, metres).
         residuals: per used view, (N, 2) detected minus reprojected points, pixels.
         points: per used view, (N, 2) detected points.
@@ -43,24 +46,17 @@ class CameraSolution:
     rms_px: float
     std: dict[str, float]
     per_view_px: dict[str, float]
-    rejected: dict[str, str]
     used: list[str]
-    rvecs: dict[str, Array] = field(repr=False)
-    tvecs: dict[str, Array] = field(repr=False)
-    residuals: dict[str, Array] = field(repr=False)
-    points: dict[str, Array] = field(repr=False)
-    ids: dict[str, npt.NDArray[np.int64]] = field(repr=False)
+    rejected: dict[str, str]
+    rvecs: dict[str, Array] = field(repr=False, metadata=_DETAIL)
+    tvecs: dict[str, Array] = field(repr=False, metadata=_DETAIL)
+    residuals: dict[str, Array] = field(repr=False, metadata=_DETAIL)
+    points: dict[str, Array] = field(repr=False, metadata=_DETAIL)
+    ids: dict[str, npt.NDArray[np.int64]] = field(repr=False, metadata=_DETAIL)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary."""
-        return {
-            "camera": self.camera.to_dict(),
-            "rms_px": self.rms_px,
-            "std": self.std,
-            "per_view_px": self.per_view_px,
-            "used": self.used,
-            "rejected": self.rejected,
-        }
+        """JSON-ready summary (the per-view arrays left out)."""
+        return to_jsonable(self)
 
 
 @dataclass(kw_only=True, eq=False)
@@ -97,8 +93,8 @@ class StereoSolution:
     t_spread_m: Array
     rotation_std_deg: float
     method: str
-    rgb: Camera
-    thermal: Camera
+    rgb: Camera = field(metadata=_DETAIL)
+    thermal: Camera = field(metadata=_DETAIL)
     constraints: dict[str, Any] = field(default_factory=dict)
     thermal_std: dict[str, float] = field(default_factory=dict)
     refined_std: dict[str, dict[str, float]] = field(default_factory=dict)
@@ -107,21 +103,5 @@ class StereoSolution:
     refinement: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary."""
-        return {
-            "R": self.R.tolist(),
-            "t": self.t.tolist(),
-            "rms_px": self.rms_px,
-            "per_view_px": self.per_view_px,
-            "used": self.used,
-            "t_std_m": self.t_std_m.tolist(),
-            "t_spread_m": self.t_spread_m.tolist(),
-            "rotation_std_deg": self.rotation_std_deg,
-            "method": self.method,
-            "constraints": self.constraints,
-            "thermal_std": self.thermal_std,
-            "refined_std": self.refined_std,
-            "heldout_rms_px": self.heldout_rms_px,
-            "heldout_folds": self.heldout_folds,
-            "refinement": self.refinement,
-        }
+        """JSON-ready summary (the cameras are written by the rig, not here)."""
+        return to_jsonable(self)

@@ -17,6 +17,7 @@ import numpy as np
 from sedift_data.calibration.solutions import CameraSolution, StereoSolution
 from sedift_data.defaults import MIN_DEPTH_M
 from sedift_data.parallax import ParallaxTable
+from sedift_data.serde import to_jsonable
 
 __all__ = ["Verdict", "VerdictThresholds", "judge", "principal_point_offset"]
 
@@ -33,7 +34,7 @@ class Verdict:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
-        return {"level": self.level, "reasons": list(self.reasons)}
+        return to_jsonable(self)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -16,6 +16,7 @@ import numpy as np
 
 from sedift_data.atomic import atomic_path
 from sedift_data.errors import InputNotFoundError
+from sedift_data.serde import field_options, to_jsonable
 from sedift_data.shards.codecs import codec_of_attrs
 from sedift_data.shards.dataset import Dataset, open_dataset
 from sedift_data.shards.manifest import MANIFEST_NAME
@@ -63,8 +64,8 @@ class Description:
     counts: dict[str, dict[str, int]]
     time_min_utc: str | None
     time_max_utc: str | None
-    thermal_min_c: float
-    thermal_max_c: float
+    thermal_min_c: float = dataclasses.field(metadata=field_options(nan_as_null=True))
+    thermal_max_c: float = dataclasses.field(metadata=field_options(nan_as_null=True))
     schema_version: int
     sedift_versions: tuple[str, ...]
     has_manifest: bool
@@ -74,16 +75,8 @@ class Description:
     thermal_range: tuple[float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able form."""
-        out = dataclasses.asdict(self)
-        out["path"] = str(self.path)
-        out["sedift_versions"] = list(self.sedift_versions)
-        out["weather_providers"] = list(self.weather_providers)
-        out["codecs"] = list(self.codecs)
-        for key in ("thermal_min_c", "thermal_max_c"):  # strict JSON has no NaN
-            if not np.isfinite(out[key]):
-                out[key] = None
-        return out
+        """JSON-able form (no temperature: null, strict JSON has no NaN)."""
+        return to_jsonable(self)
 
     def to_text(self) -> str:
         """A human-readable summary with a split x category table."""

@@ -24,6 +24,7 @@ from typing import Any
 from sedift_data import __version__
 from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import DatasetError, InputNotFoundError
+from sedift_data.serde import from_mapping, to_jsonable
 from sedift_data.shards import _schema
 from sedift_data.shards._layout import MANIFEST_NAME, find_shards
 from sedift_data.shards.reader import read_shard_info
@@ -40,6 +41,7 @@ __all__ = [
 ]
 
 MANIFEST_FORMAT = "sedift-dataset"
+_DERIVED_KEYS = ("format", "total", "totals")  # written for readers, derived on reading
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
@@ -80,19 +82,16 @@ class ShardEntry:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form."""
-        return dataclasses.asdict(self)
+        return to_jsonable(self)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ShardEntry:
-        """Inverse of :meth:`to_dict`."""
-        return cls(
-            path=str(data["path"]),
-            split=str(data["split"]),
-            category=str(data["category"]),
-            count=int(data["count"]),
-            bytes=int(data["bytes"]),
-            sha256=str(data["sha256"]),
-        )
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ValueError: On an unknown or missing key, a wrongly typed or an invalid value.
+        """
+        return from_mapping(cls, data)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -140,6 +139,7 @@ class Manifest:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (with ``total`` and ``totals`` written out for readers)."""
+        # hand-written: a format tag and the derived totals sit between the fields
         return {
             "format": MANIFEST_FORMAT,
             "schema_version": self.schema_version,
@@ -155,16 +155,15 @@ class Manifest:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Manifest:
-        """Inverse of :meth:`to_dict` (the stored totals are not trusted: they are derived)."""
-        return cls(
-            schema_version=int(data["schema_version"]),
-            sedift_version=str(data["sedift_version"]),
-            rig=dict(data.get("rig") or {}),
-            build_options=dict(data.get("build_options") or {}),
-            shards=tuple(ShardEntry.from_dict(s) for s in data["shards"]),
-            height=int(data["height"]),
-            width=int(data["width"]),
-        )
+        """Inverse of :meth:`to_dict` (the stored totals are not trusted: they are derived).
+
+        A missing or null ``rig`` or ``build_options`` reads as ``{}``.
+
+        Raises:
+            ValueError: On an unknown or missing key, a wrongly typed or an invalid value.
+        """
+        sections = {k: data.get(k) or {} for k in ("rig", "build_options")}
+        return from_mapping(cls, {**data, **sections}, ignore=_DERIVED_KEYS)
 
 
 def shard_entry(data_dir: str | os.PathLike[str], shard: str | os.PathLike[str]) -> ShardEntry:

@@ -19,6 +19,8 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.serde import field_options, to_jsonable
+
 __all__ = ["PinholeCamera", "TrueRig", "make_true_rig", "upsampled_camera"]
 
 F64 = npt.NDArray[np.float64]
@@ -39,8 +41,10 @@ class PinholeCamera:
 
     K: F64
     dist: F64
-    size_wh: tuple[int, int]
-    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    size_wh: tuple[int, int] = field(metadata=field_options(key="size"))
+    _cache: dict[str, Any] = field(
+        default_factory=dict, repr=False, compare=False, metadata=field_options(skip=True)
+    )
 
     def __post_init__(self) -> None:
         K = np.asarray(self.K, dtype=np.float64)
@@ -172,7 +176,7 @@ class PinholeCamera:
 
     def to_dict(self) -> dict[str, Any]:
         """The contract-4 camera entry: ``{"K": 3x3, "dist": [5], "size": [w, h]}``."""
-        return {"K": self.K.tolist(), "dist": self.dist.tolist(), "size": list(self.size_wh)}
+        return to_jsonable(self)
 
 
 def upsampled_camera(camera: PinholeCamera, factor: int = UPSAMPLE) -> PinholeCamera:

@@ -21,6 +21,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
+from sedift_data.serde import to_jsonable
+
 __all__ = ["BoardSpec", "Quad", "Scene", "make_board_scene", "make_scene"]
 
 F64 = npt.NDArray[np.float64]
@@ -98,16 +100,8 @@ class BoardSpec:
         return np.stack([gx.ravel(), gy.ravel(), np.zeros(cols * rows)], axis=1) * self.square_m
 
     def to_dict(self) -> dict[str, object]:
-        """JSON form for truth.json."""
-        return {
-            "type": "chessboard",
-            "inner_corners": list(self.inner_corners),
-            "square_m": self.square_m,
-            "margin_squares": self.margin_squares,
-            "heat_k": self.heat_k,
-            "contrast_k": self.contrast_k,
-            "black_squares_warmer": True,
-        }
+        """JSON form for truth.json (its fields between two facts for the reader)."""
+        return {"type": "chessboard", **to_jsonable(self), "black_squares_warmer": True}
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

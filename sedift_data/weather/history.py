@@ -114,6 +114,8 @@ class WeatherHistory:
 
     def to_dict(self) -> dict[str, object]:
         """JSON-friendly form (NaN becomes None)."""
+        # hand-written: an alignment tag, "Z" times, temperatures rounded to 3 decimals, and
+        # the key order of ``sedift-data weather history --json`` (not the fields' order)
         return {
             "provider": self.provider,
             "model": self.model,

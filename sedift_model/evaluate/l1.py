@@ -8,11 +8,14 @@ same, whatever its valid area), and "all" is the mean over every image of the sp
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from sedift_data.serde import field_options, from_mapping, to_jsonable
 
 __all__ = ["CATEGORIES", "CATEGORY_TITLES", "L1Accumulator", "L1Table", "masked_l1"]
 
@@ -25,6 +28,7 @@ CATEGORY_TITLES: dict[str, str] = {
     "nature": "Nature",
     "all": "All",
 }
+_NAN_AS_NULL = field_options(nan_as_null=True)  # a category without images: null in JSON
 
 
 def masked_l1(
@@ -68,35 +72,24 @@ class L1Table:
         n_images: category -> number of images.
     """
 
-    l1: dict[str, float]
-    l1_c: dict[str, float] | None
+    l1: dict[str, float] = field(metadata=_NAN_AS_NULL)
+    l1_c: dict[str, float] | None = field(metadata=_NAN_AS_NULL)
     n_images: dict[str, int]
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (NaN as None)."""
-
-        def clean(d: dict[str, float] | None) -> dict[str, float | None] | None:
-            if d is None:
-                return None
-            return {k: (None if not np.isfinite(v) else float(v)) for k, v in d.items()}
-
-        return {"l1": clean(self.l1), "l1_c": clean(self.l1_c), "n_images": dict(self.n_images)}
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> L1Table:
-        """Inverse of :meth:`to_dict`."""
+    def from_dict(cls, d: Mapping[str, Any]) -> L1Table:
+        """Inverse of :meth:`to_dict`.
 
-        def unclean(x: dict[str, float | None] | None) -> dict[str, float] | None:
-            if x is None:
-                return None
-            return {k: (float("nan") if v is None else float(v)) for k, v in x.items()}
+        A table without ``l1_c`` reads as one without °C figures.
 
-        l1 = unclean(d["l1"])
-        return cls(
-            l1=l1 if l1 is not None else {},
-            l1_c=unclean(d.get("l1_c")),
-            n_images={k: int(v) for k, v in d["n_images"].items()},
-        )
+        Raises:
+            ValueError: For unknown or missing keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, {"l1_c": None, **d})
 
 
 @dataclass

@@ -28,12 +28,14 @@ failing.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
+from sedift_data.serde import from_mapping, to_jsonable
 from sedift_model.evaluate.detectors import (
     FEATURES,
     Feature,
@@ -57,7 +59,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -107,24 +108,16 @@ class MatchingConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (round trip with :meth:`from_dict`)."""
-        return {
-            "features": list(self.features),
-            "n_keypoints": self.n_keypoints,
-            "max_distance_px": self.max_distance_px,
-            "bilateral_d": self.bilateral_d,
-            "bilateral_sigma_color": self.bilateral_sigma_color,
-            "bilateral_sigma_space": self.bilateral_sigma_space,
-            "mask_erode_px": self.mask_erode_px,
-            "surf_impl": self.surf_impl,
-        }
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> MatchingConfig:
-        """Build from :meth:`to_dict` output."""
-        kw = dict(d)
-        if "features" in kw:
-            kw["features"] = tuple(kw["features"])
-        return cls(**kw)
+    def from_dict(cls, d: Mapping[str, Any]) -> MatchingConfig:
+        """Build from :meth:`to_dict` output.
+
+        Raises:
+            ValueError: For unknown keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, d)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -6,12 +6,12 @@ or several of them in the paper's layout.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as dt
 import json
 import math
 import os
 import pathlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from sedift_data.atomic import atomic_write_text
 from sedift_data.errors import InputNotFoundError, SediftError
+from sedift_data.serde import from_mapping, to_jsonable
 from sedift_model.evaluate.l1 import L1Table
 
 __all__ = [
@@ -115,17 +116,16 @@ class FeatureResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
-        d = dataclasses.asdict(self)
-        d["fpr"], d["tpr"] = list(self.fpr), list(self.tpr)
-        return d
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> FeatureResult:
-        """Inverse of :meth:`to_dict`."""
-        kw = dict(d)
-        kw["fpr"] = tuple(float(x) for x in kw.get("fpr", ()))
-        kw["tpr"] = tuple(float(x) for x in kw.get("tpr", ()))
-        return cls(**kw)
+    def from_dict(cls, d: Mapping[str, Any]) -> FeatureResult:
+        """Inverse of :meth:`to_dict` (fields a schema-2 report lacks take their defaults).
+
+        Raises:
+            ValueError: For unknown keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, d)
 
     @classmethod
     def from_curve(
@@ -217,58 +217,23 @@ class EvaluationReport:
             raise ValueError(f"direction must be one of {DIRECTIONS}, got {self.direction!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (round trip with :meth:`from_dict`)."""
-        return {
-            "schema": SCHEMA,
-            "label": self.label,
-            "arch": self.arch,
-            "loss": self.loss,
-            "direction": self.direction,
-            "checkpoint": self.checkpoint,
-            "data": self.data,
-            "split": self.split,
-            "n_images": self.n_images,
-            "l1": self.l1.to_dict(),
-            "matching": {
-                f: {m: r.to_dict() for m, r in per.items()} for f, per in self.matching.items()
-            },
-            "config": self.config,
-            "files": self.files,
-            "elapsed_s": self.elapsed_s,
-            "created_utc": self.created_utc,
-        }
+        """JSON-ready dict (round trip with :meth:`from_dict`), the schema first."""
+        return {"schema": SCHEMA, **to_jsonable(self)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> EvaluationReport:
-        """Inverse of :meth:`to_dict`.
+    def from_dict(cls, d: Mapping[str, Any]) -> EvaluationReport:
+        """Inverse of :meth:`to_dict`; reads schemas 2 and 3.
 
         Raises:
-            KeyError, ValueError, TypeError: On a malformed dict (see :func:`read_report`).
+            ValueError: On another schema, an unknown or missing key, a wrongly typed or an
+                invalid value (see :func:`read_report`).
         """
         if d.get("schema") not in _READS:
             hint = " (an older sedift wrote it: re-run 'sedift evaluate')" if (
                 isinstance(d.get("schema"), int) and d["schema"] < min(_READS)) else ""
             raise ValueError(
                 f"schema {d.get('schema')!r}, this version reads {_READS}{hint}")
-        return cls(
-            label=str(d["label"]),
-            arch=str(d["arch"]),
-            loss=str(d["loss"]),
-            direction=str(d["direction"]),
-            checkpoint=str(d["checkpoint"]),
-            data=str(d["data"]),
-            split=str(d["split"]),
-            n_images=int(d["n_images"]),
-            l1=L1Table.from_dict(d["l1"]),
-            matching={
-                f: {m: FeatureResult.from_dict(r) for m, r in per.items()}
-                for f, per in d["matching"].items()
-            },
-            config=dict(d.get("config", {})),
-            files=dict(d.get("files", {})),
-            elapsed_s=float(d.get("elapsed_s", 0.0)),
-            created_utc=str(d.get("created_utc", "")),
-        )
+        return from_mapping(cls, d, ignore=("schema",))
 
 
 def write_report_json(report: EvaluationReport, out_dir: str | os.PathLike[str]) -> pathlib.Path:

@@ -16,6 +16,7 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sedift_data.errors import DatasetError
+from sedift_data.serde import from_mapping, to_jsonable
 from sedift_model.evaluate.items import EvalItem, evaluate_items
 from sedift_model.evaluate.matching import MatchingConfig
 from sedift_model.evaluate.report import EvaluationReport, write_report_json
@@ -104,27 +106,16 @@ class EvaluationConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict (round trip with :meth:`from_dict`)."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, Path):
-                value = str(value)
-            elif isinstance(value, MatchingConfig):
-                value = value.to_dict()
-            elif isinstance(value, tuple):
-                value = list(value)
-            out[f.name] = value
-        return out
+        return to_jsonable(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> EvaluationConfig:
-        """Inverse of :meth:`to_dict`."""
-        kw = dict(d)
-        if isinstance(kw.get("matching"), dict):
-            kw["matching"] = MatchingConfig.from_dict(kw["matching"])
-        if kw.get("size") is not None:
-            kw["size"] = tuple(kw["size"])
-        return cls(**kw)
+    def from_dict(cls, d: Mapping[str, Any]) -> EvaluationConfig:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ValueError: For unknown keys, wrongly typed or invalid values.
+        """
+        return from_mapping(cls, d)
 
 
 def evaluation_size(train_hw: tuple[int, int] | None, stored_hw: tuple[int, int],

@@ -12,7 +12,7 @@ import torch
 from sedift_data.errors import CheckpointError
 from sedift_data.testing import write_tiny_dataset
 from sedift_model.checkpoint import load_checkpoint, read_checkpoint
-from sedift_model.config import TrainConfig, parse_size
+from sedift_model.config import TrainConfig
 from sedift_model.train import train
 
 # tiny and fast: 32x32 samples, width 1/16 (about 170 k parameters)
@@ -166,7 +166,6 @@ def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
     assert TrainConfig(data=tmp_path, out=tmp_path, width=0.0625).lr == pytest.approx(1e-3)
     assert TrainConfig(data=tmp_path, out=tmp_path, width=0.125, lr=5e-5).lr == 5e-5
     assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
-    assert parse_size("96x128") == (96, 128)
     for bad in (
         {"epochs": 0},
         {"lr": -1.0},
@@ -181,10 +180,11 @@ def test_config_validation_and_round_trip(tmp_path: pathlib.Path) -> None:
     ):
         with pytest.raises(ValueError):
             TrainConfig(data=tmp_path, out=tmp_path, **bad)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="HxW"):
-        parse_size("96by128")
     with pytest.raises(ValueError, match="unknown"):
         TrainConfig.from_dict({"data": "d", "out": "o", "colour": "red"})
+    # the library takes (H, W) tuples; "HxW" text is the command line's (cli/_types.NumberTuple)
+    with pytest.raises(ValueError, match=r"TrainConfig\.size: expected tuple\[int, int\] \| null"):
+        TrainConfig.from_dict({"data": "d", "out": "o", "size": "96x128"})
 
 
 def test_thermal2rgb_direction(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
