@@ -18,6 +18,7 @@ __all__ = [
     "DatasetError",
     "FlirFormatError",
     "InputNotFoundError",
+    "MappingError",
     "MissingDependencyError",
     "RigFileError",
     "SediftError",
@@ -83,6 +84,11 @@ class ShardSchemaError(SediftError, ValueError):
 
 class DatasetError(SediftError, ValueError):
     """A dataset folder is inconsistent with its manifest, or a build cannot proceed."""
+
+
+class MappingError(SediftError, ValueError):
+    """A JSON object does not fit its dataclass (:mod:`sedift_data.serde`): an unknown or missing
+    key, or a value of the wrong type; the message names the class and the key."""
 
 
 class WeatherUnavailableError(SediftError, ConnectionError):

@@ -13,8 +13,8 @@ the annotated dtype (``npt.NDArray[np.float64]``), strings become ``Path``, ``da
 ``from_dict`` when they have one), and ``X | None`` takes ``None``. Every value is checked
 against its annotation (``Literal`` choices included; an ``int`` is a ``float``, a ``bool`` is
 neither), and an unknown key, a missing required key or a wrongly typed value raises
-:class:`MappingError` naming the class and the key. The class's own ``__post_init__`` then
-validates what the annotation cannot say.
+:class:`~sedift_data.errors.MappingError` naming the class and the key. The class's own
+``__post_init__`` then validates what the annotation cannot say.
 
 A field's JSON form can be adjusted with ``dataclasses.field(metadata=field_options(...))``:
 
@@ -40,7 +40,7 @@ Box(size_hw=(4, 5))
 >>> from_mapping(Box, {"size": [4, "5"]})
 Traceback (most recent call last):
 ...
-sedift_data.serde.MappingError: Box.size[1]: expected int, got str '5'
+sedift_data.errors.MappingError: Box.size[1]: expected int, got str '5'
 """
 
 from __future__ import annotations
@@ -59,17 +59,13 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from sedift_data.errors import SediftError
+from sedift_data.errors import MappingError
 
 __all__ = ["FieldOptions", "MappingError", "field_options", "from_mapping", "to_jsonable"]
 
 T = TypeVar("T")
 _META_KEY = "sedift_data.serde"
 
-
-class MappingError(SediftError, ValueError):
-    """A mapping does not fit a dataclass: an unknown or missing key, or a value of the wrong
-    type (the message names the class and the key, e.g. ``TrainConfig.epochs``)."""
 
 
 class _Mismatch(Exception):
