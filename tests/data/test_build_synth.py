@@ -18,10 +18,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pandas as pd
 import pytest
+from _sampling import sample_bilinear
 
 from sedift_data.assemble.pipeline import BuildConfig, build_dataset
 from sedift_data.registration import Registrar
@@ -30,21 +30,6 @@ from sedift_data.shards.dataset import open_dataset
 from sedift_data.synth import SynthConfig, synth_session
 
 FAR_M = 10.0
-
-
-def _sample(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Bilinear samples of a float image at (N, 2) positions (x = column)."""
-    mx = xy[:, 0].astype(np.float32).reshape(1, -1)
-    my = xy[:, 1].astype(np.float32).reshape(1, -1)
-    out = cv2.remap(
-        image.astype(np.float32),
-        mx,
-        my,
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=np.nan,
-    )
-    return out.reshape(-1).astype(np.float64)
 
 
 @pytest.fixture(scope="module", params=["flir", "paired"])
@@ -106,11 +91,11 @@ def test_registered_thermal_matches_the_truth_beyond_10_m(session: dict) -> None
         temp_c = np.array([p["temp_c"] for p in far])
         out_xy = maps.output_from_rgb_xy(rgb_xy)
         mapped = np.column_stack(
-            [_sample(maps.thermal_map_x, out_xy), _sample(maps.thermal_map_y, out_xy)]
+            [sample_bilinear(m, out_xy) for m in (maps.thermal_map_x, maps.thermal_map_y)]
         )
         err_px = np.hypot(*(mapped - thermal_xy).T)
         assert np.all(err_px < 1.0), (cap["name"], err_px.max())
-        registered = _sample(sample.thermal, out_xy)
+        registered = sample_bilinear(sample.thermal, out_xy)
         assert np.isfinite(registered).all()
         err_c = np.abs(registered - temp_c)
         assert np.median(err_c) < 0.15 and err_c.max() < 0.6, (cap["name"], err_c)

@@ -15,9 +15,9 @@ from __future__ import annotations
 import json
 import pathlib
 
-import cv2
 import numpy as np
 import pytest
+from _sampling import sample_bilinear
 from click.testing import CliRunner
 
 from sedift_cli.data import cli
@@ -120,21 +120,6 @@ def test_detected_corners_match_the_true_corners(session: pathlib.Path) -> None:
     assert rms["thermal"] < 0.75, rms  # stored thermal px (480x640) = 0.19 native px
 
 
-def _sample(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Bilinear samples of a float image at (N, 2) positions (x = column)."""
-    mx = xy[:, 0].astype(np.float32).reshape(1, -1)
-    my = xy[:, 1].astype(np.float32).reshape(1, -1)
-    out = cv2.remap(
-        image.astype(np.float32),
-        mx,
-        my,
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=np.nan,
-    )
-    return out.reshape(-1).astype(np.float64)
-
-
 def test_with_a_rig_calibrated_from_the_sessions_boards(
     session: pathlib.Path, calibrated, tmp_path: pathlib.Path
 ) -> None:
@@ -167,7 +152,7 @@ def test_with_a_rig_calibrated_from_the_sessions_boards(
         if far:
             out_xy = maps.output_from_rgb_xy(np.array([p["rgb_xy"] for p in far]))
             mapped = np.column_stack(
-                [_sample(maps.thermal_map_x, out_xy), _sample(maps.thermal_map_y, out_xy)]
+                [sample_bilinear(m, out_xy) for m in (maps.thermal_map_x, maps.thermal_map_y)]
             )
             errors += list(np.hypot(*(mapped - np.array([p["thermal_xy"] for p in far])).T))
     assert len(truth["captures"]) == 6 and len(errors) >= 20
