@@ -49,7 +49,8 @@ from sedift_cli._types import NumberTuple
     type=int,
     default=10,
     show_default=True,
-    help="Stop after this many epochs without a better validation L1 (0 = never stop early).",
+    help="Stop after this many epochs without progress: a better --monitor value or, with "
+    "--monitor sift, a new lowest validation L1 (0 = never stop early).",
 )
 @click.option(
     "--batch-size",
@@ -256,9 +257,10 @@ def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
     else:
         scale = result.normalisation.unit_to_target_scale
         unit = result.normalisation.target_unit_label
+        by = "most val SIFT matches" if config.monitor == "sift" else "lowest val L1"
         best = (
-            f"best val L1 {result.best_val_l1:.4f} ({result.best_val_l1 * scale:.2f} {unit}) "
-            f"at epoch {result.best_epoch}"
+            f"best.pt = epoch {result.best_epoch} ({by}; its val L1 {result.best_val_l1:.4f}, "
+            f"{result.best_val_l1 * scale:.2f} {unit})"
         )
     if result.rank != 0:
         return

@@ -146,7 +146,9 @@ class TrainConfig:
             to the lower L1): a blurred prediction can have the lowest L1 and the fewest
             keypoints.
         epochs: Maximum number of epochs (paper: 200).
-        patience: Stop when validation L1 has not improved for this many epochs (paper: 10).
+        patience: Stop when the monitored value has not improved for this many epochs (paper:
+            10, on the validation L1); with ``monitor="sift"`` a new lowest validation L1 also
+            counts as progress.
         batch_size: Samples per optimiser step (per process under DDP).
         lr: Adam learning rate for the generator and the discriminator; None = the paper's
             1e-4 at width 1.0, ``min(1e-3, 1e-4 / width)`` for narrower networks (which learn

@@ -16,7 +16,10 @@ folder gets:
   the lowest validation L1).
 
 Early stopping: stop after ``patience`` epochs without a new best monitored value (0 disables
-it), at most ``epochs`` epochs. Optimiser Adam (betas 0.9, 0.999) with L2 regularisation
+it), at most ``epochs`` epochs; with ``monitor="sift"`` an epoch whose validation L1 is the
+lowest yet also resets the count (the SIFT counts of a small validation set are noisy: on the
+synthetic demo the run stopped at epoch 20 while the validation L1 was still falling, 5.4 ->
+2.4 °C). Optimiser Adam (betas 0.9, 0.999) with L2 regularisation
 (``weight_decay``); the loss is ``alpha * L1 + gamma * gradient L1 [+ beta * GAN]``; with
 ``loss="l1+cgan"`` the PatchGAN discriminator is trained alternately (pix2pix: D on real and
 detached fake pairs, then G). One run's state and epoch: :class:`sedift_model._trainer.Trainer`;
@@ -119,6 +122,12 @@ def _check_resume(config: TrainConfig, data: dict[str, Any], path: Path) -> None
         )
 
 
+def _lowest_l1_yet(val_l1: float, history: list[dict[str, Any]]) -> bool:
+    """Whether ``val_l1`` is finite and below every earlier epoch's validation L1."""
+    earlier = [float(r["val_l1"]) for r in history if math.isfinite(float(r["val_l1"]))]
+    return math.isfinite(val_l1) and (not earlier or val_l1 < min(earlier))
+
+
 def train(
     config: TrainConfig,
     *,
@@ -202,6 +211,8 @@ def _run(trainer: Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) ->
         if improved:
             progress.best_val_l1, progress.best_epoch, progress.bad_epochs = val_l1, epoch, 0
             progress.best_score = score
+        elif config.monitor != "l1" and _lowest_l1_yet(val_l1, progress.history):
+            progress.bad_epochs = 0  # still learning: the patience waits for the L1 too
         else:
             progress.bad_epochs += 1
         row["improved"] = int(improved)

@@ -271,3 +271,25 @@ def test_intensity_dataset_trains_per_image(tmp_path: pathlib.Path) -> None:
     assert "val_l1_intensity" in result.history[0]
     fixed = train(_config(root, tmp_path / "f", epochs=1, normalise="fixed"), progress=False)
     assert not fixed.normalisation.per_image
+
+
+def test_sift_monitor_waits_while_the_l1_still_falls(
+    data_dir: pathlib.Path, tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # scripted validation: the SIFT count never beats epoch 1, the L1 falls until epoch 5
+    from sedift_model._trainer import Trainer
+
+    l1_by_epoch = iter([0.5, 0.4, 0.3, 0.2, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+    sift_by_epoch = iter([5.0] + [4.0] * 9)
+
+    def scripted(self: Trainer) -> dict[str, float]:
+        return {"val_l1": next(l1_by_epoch), "val_sift_correct": next(sift_by_epoch),
+                "val_sift_share": 0.1}
+
+    monkeypatch.setattr(Trainer, "validate", scripted)
+    result = train(_config(data_dir, tmp_path / "s", epochs=10, patience=2, monitor="sift"),
+                   progress=False)
+    # best.pt stays the SIFT choice (epoch 1), but the run goes on until the L1 is flat
+    assert result.best_epoch == 1
+    assert result.stopped_early and result.epochs == 7
+    assert [r["improved"] for r in result.history] == [1, 0, 0, 0, 0, 0, 0]
