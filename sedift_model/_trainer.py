@@ -29,7 +29,6 @@ from sedift_model.data import (
     EpochSampler,
     Normalisation,
     SediftDataset,
-    compute_normalisation,
     dataset_thermal_unit,
     require_weather,
 )
@@ -156,14 +155,7 @@ class Trainer:
         if saved_norm is not None:
             self.norm = Normalisation.from_dict(saved_norm)
         else:
-            self.norm = compute_normalisation(
-                train_view,
-                direction=cfg.direction,
-                target_range=cfg.target_range_for(self.thermal_unit),
-                n_samples=cfg.norm_samples,
-                thermal_unit=self.thermal_unit,
-                per_image=cfg.per_image_for(self.thermal_unit),
-            )
+            self.norm = cfg.fit_normalisation(train_view, self.thermal_unit)
         self.train_set = SediftDataset(train_view, self.norm, size=cfg.size, augment=cfg.augment,
                                        seed=cfg.seed, cache=cfg.cache)
         self.val_set = SediftDataset(val_view, self.norm, size=cfg.size, cache=cfg.cache)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from sedift_data.serde import from_mapping, to_jsonable
+from sedift_model.normalisation import Normalisation, compute_normalisation
 
 __all__ = [
     "DEFAULT_TARGET_RANGE",
@@ -282,6 +283,19 @@ class TrainConfig:
         if self.normalise == "auto":
             return thermal_unit == "intensity"
         return self.normalise == "per-image"
+
+    def fit_normalisation(self, train_view: Any, thermal_unit: str) -> Normalisation:
+        """The :class:`~sedift_model.normalisation.Normalisation` this run fits on its
+        training samples (``train_view``, a ``sedift_data`` Dataset) of ``thermal_unit``: the
+        target range and per-image rule of this config, ``norm_samples`` samples read."""
+        return compute_normalisation(
+            train_view,
+            direction=self.direction,
+            target_range=self.target_range_for(thermal_unit),
+            n_samples=self.norm_samples,
+            thermal_unit=thermal_unit,
+            per_image=self.per_image_for(thermal_unit),
+        )
 
     def network_config(self) -> NetworkConfig:
         """The :class:`NetworkConfig` this run trains."""

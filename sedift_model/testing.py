@@ -15,7 +15,7 @@ import torch
 from sedift_data import open_dataset
 from sedift_model.checkpoint import save_checkpoint
 from sedift_model.config import TrainConfig
-from sedift_model.data import compute_normalisation, dataset_thermal_unit
+from sedift_model.data import dataset_thermal_unit
 
 __all__ = ["write_untrained_checkpoint"]
 
@@ -49,11 +49,8 @@ def write_untrained_checkpoint(
     """
     cfg = TrainConfig(data=Path(data), out=Path(run), arch=arch, direction=direction,
                       width=width, epochs=1, size=size_hw, head=head)
-    train = open_dataset(data).select(split="train")
-    unit = dataset_thermal_unit(train)
-    norm = compute_normalisation(train, direction=direction,
-                                 target_range=cfg.target_range_for(unit), thermal_unit=unit,
-                                 per_image=cfg.per_image_for(unit))
+    full = open_dataset(data)
+    norm = cfg.fit_normalisation(full.select(split="train"), dataset_thermal_unit(full))
     torch.manual_seed(seed)
     net = cfg.network_config().build()
     Path(run).mkdir(parents=True, exist_ok=True)
