@@ -11,6 +11,7 @@ import click
 
 from sedift_cli._options import DEVICE, NO_PROGRESS
 from sedift_cli._types import NumberTuple
+from sedift_model.choices import ARCHS, HEADS
 
 
 @click.command()
@@ -31,7 +32,7 @@ from sedift_cli._types import NumberTuple
 )
 @click.option(
     "--arch",
-    type=click.Choice(["regular", "augmented"]),
+    type=click.Choice(ARCHS),
     default="regular",
     show_default=True,
     help="'augmented' fuses the 72-hour air-temperature history into the coding.",
@@ -145,7 +146,7 @@ from sedift_cli._types import NumberTuple
 )
 @click.option(
     "--head",
-    type=click.Choice(["direct", "affine"]),
+    type=click.Choice(HEADS),
     default="direct",
     show_default=True,
     help="Output head: 'direct' (the paper's 1x1 conv and tanh) or 'affine' (a smooth gain "

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from sedift_data.serde import from_mapping, to_jsonable
+from sedift_model.choices import ARCHS, HEADS, Arch, Head
 from sedift_model.normalisation import Normalisation, compute_normalisation
 
 __all__ = [
@@ -25,9 +26,7 @@ __all__ = [
 ]
 
 Direction = Literal["rgb2thermal", "thermal2rgb"]
-Arch = Literal["regular", "augmented"]
 LossName = Literal["l1", "l1+cgan"]
-Head = Literal["direct", "affine"]
 NormaliseMode = Literal["auto", "fixed", "per-image"]
 Monitor = Literal["l1", "sift"]
 
@@ -82,9 +81,9 @@ class NetworkConfig:
     head: Head = "direct"
 
     def __post_init__(self) -> None:
-        if self.head not in ("direct", "affine"):
+        if self.head not in HEADS:
             raise ValueError(f"head must be 'direct' or 'affine', got {self.head!r}")
-        if self.arch not in ("regular", "augmented"):
+        if self.arch not in ARCHS:
             raise ValueError(f"arch must be 'regular' or 'augmented', got {self.arch!r}")
         if not (self.width > 0 and math.isfinite(self.width)):
             raise ValueError(f"width must be > 0, got {self.width}")

@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from typing import Literal
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from sedift_model.choices import ARCHS, HEADS, Arch, Head
 
 __all__ = [
     "DECODER_WIDTHS",
@@ -63,8 +64,6 @@ GLOBAL_DIM = 72
 #: The input is padded to a multiple of this (five 2x2 poolings).
 SIZE_MULTIPLE = 32
 
-Arch = Literal["regular", "augmented"]
-Head = Literal["direct", "affine"]
 #: The affine head's coefficient maps are averaged over cells of this many pixels (a side),
 #: then interpolated back: the prediction's edges are the input's, its polarity and offset
 #: change only over a few pixels.
@@ -154,7 +153,7 @@ class SediftUNet(nn.Module):
         head: Head = "direct",
     ) -> None:
         super().__init__()
-        if head not in ("direct", "affine"):
+        if head not in HEADS:
             raise ValueError(f"head must be 'direct' or 'affine', got {head!r}")
         if head == "affine" and in_channels != out_channels:
             raise ValueError("the affine head needs as many input as output channels")
@@ -330,7 +329,7 @@ def build_network(
     Raises:
         ValueError: For an unknown ``arch`` or invalid widths/rates.
     """
-    if arch not in ("regular", "augmented"):
+    if arch not in ARCHS:
         raise ValueError(f"arch must be 'regular' or 'augmented', got {arch!r}")
     return SediftUNet(
         global_dim=GLOBAL_DIM if arch == "augmented" else 0,

@@ -14,6 +14,7 @@ import torch
 
 from sedift_data import open_dataset
 from sedift_model.checkpoint import save_checkpoint
+from sedift_model.choices import Arch, Head
 from sedift_model.config import TrainConfig
 from sedift_model.data import dataset_thermal_unit
 
@@ -24,12 +25,12 @@ def write_untrained_checkpoint(
     data: str | os.PathLike[str],
     run: str | os.PathLike[str],
     *,
-    arch: Literal["regular", "augmented"] = "regular",
+    arch: Arch = "regular",
     direction: Literal["rgb2thermal", "thermal2rgb"] = "rgb2thermal",
     width: float = 0.0625,
     size_hw: tuple[int, int] | None = None,
     seed: int = 0,
-    head: Literal["direct", "affine"] = "direct",
+    head: Head = "direct",
 ) -> Path:
     """Write ``run/best.pt``: a freshly initialised network with the dataset's normalisation.
 
