@@ -179,6 +179,19 @@ def plain_protocol(queries: list[Any], targets: list[Any], kind: str) -> dict[st
             "kp_per_img": keypoints / max(len(queries), 1)}
 
 
+def _gray_and_thermal_u8(sample: Any, size_hw: tuple[int, int]) -> tuple[Any, Any]:
+    """A stored sample's gray RGB image and 8-bit thermal intensity, area-resized to
+    ``size_hw``: (H, W) uint8 each."""
+    import cv2
+    import numpy as np
+
+    h, w = size_hw
+    t = np.clip(np.rint(np.nan_to_num(sample.thermal)), 0, 255).astype(np.uint8)
+    g = cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2GRAY)
+    return (cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA),
+            cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA))
+
+
 def judge_written(checkpoint: pathlib.Path, data: pathlib.Path, out: pathlib.Path
                   ) -> dict[str, Any]:
     """``sedift predict`` on the test split, its PNGs judged by :func:`plain_protocol`."""
@@ -195,13 +208,10 @@ def judge_written(checkpoint: pathlib.Path, data: pathlib.Path, out: pathlib.Pat
     for item in result.items:
         k = int(str(item.source).rsplit("#", 1)[1])  # "dataset/split#index"
         p = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
-        h, w = p.shape[:2]
-        sample = test[k]
-        t = np.clip(np.rint(np.nan_to_num(sample.thermal)), 0, 255).astype(np.uint8)
-        g = cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2GRAY)
+        g, t = _gray_and_thermal_u8(test[k], p.shape[:2])
         pred.append(p if p.dtype == np.uint8 else (p // 257).astype(np.uint8))
-        truth.append(cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA))
-        gray.append(cv2.resize(g, (w, h), interpolation=cv2.INTER_AREA))
+        gray.append(g)
+        truth.append(t)
     methods = {"no_prediction": gray, "inverted": [255 - g for g in gray], "prediction": pred}
     return {f"{kind}.{name}": plain_protocol(q, truth, kind)
             for kind in ("sift", "orb") for name, q in methods.items()}
@@ -231,10 +241,9 @@ def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
     h, w = size_hw
     gray, truth = [], []
     for sample in open_dataset(data).select(split="test"):
-        t = np.clip(np.rint(np.nan_to_num(sample.thermal)), 0, 255).astype(np.uint8)
-        truth.append(cv2.resize(t, (w, h), interpolation=cv2.INTER_AREA))
-        gray.append(cv2.resize(cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2GRAY), (w, h),
-                               interpolation=cv2.INTER_AREA))
+        g, t = _gray_and_thermal_u8(sample, size_hw)
+        gray.append(g)
+        truth.append(t)
 
     def blur(img: Any, sigma: float) -> Any:
         return cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
