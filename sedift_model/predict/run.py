@@ -127,14 +127,15 @@ def _predict_one(item: ResolvedInput, *, net: Any, norm: Any, size: tuple[int, i
         valid = mask
     outputs: dict[str, pathlib.Path] = {}
     outputs["tiff"] = atomic_imwrite(out / f"{item.name}.tiff", pred.astype(np.float32))
+    png: np.ndarray
     if thermal_target and norm.thermal_unit == "celsius":
         png = np.clip(np.rint((pred.astype(np.float64) + 273.15) * 100.0), 0, 65535)
+        png = png.astype(np.uint16)
     elif thermal_target and norm.thermal_unit == "counts":
-        png = np.clip(np.rint(pred.astype(np.float64)), 0, 65535)
+        png = np.clip(np.rint(pred.astype(np.float64)), 0, 65535).astype(np.uint16)
     else:  # gray levels, or 8-bit display intensity: an 8-bit image, as the data's own
         png = np.clip(np.rint(pred.astype(np.float64)), 0, 255).astype(np.uint8)
-    outputs["png"] = atomic_imwrite(out / f"{item.name}.png",
-                                    png if png.dtype == np.uint8 else png.astype(np.uint16))
+    outputs["png"] = atomic_imwrite(out / f"{item.name}.png", png)
     if side:
         outputs["side"] = side_by_side(item, pred, truth, valid, hw, thermal_target, norm,
                                         out / f"{item.name}_side.png", l1)
