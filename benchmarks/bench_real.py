@@ -143,7 +143,9 @@ def run_variant(name: str, data: pathlib.Path, work: pathlib.Path, args: argpars
             out[f"{feature}.{method}"] = {
                 "share": res.correct_share, "correct": res.n_correct,
                 "matches": res.n_matches, "kp_per_img": res.keypoints_per_image,
-                "auc": res.auc, "images": res.n_images}
+                "auc": res.auc, "images": res.n_images,
+                "correct_per_pair": list(res.correct_per_pair),
+                "matches_per_pair": list(res.matches_per_pair)}
     out["plain"] = judge_written(checkpoint, data, work / name / "predict")
     return out
 
@@ -276,10 +278,27 @@ def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _ratio(a: float | None, b: float | None) -> str:
-    if a is None or not b:
-        return "-"
-    return f"{a / b:.2f}x"
+def _against(r: dict[str, Any], feature: str, base: str, factor: float) -> str:
+    """``ratio [95 % interval] (target Nx): verdict`` of the prediction's share over a
+    baseline's on the same test pairs (paired bootstrap, sedift_model.evaluate.intervals)."""
+    from sedift_model.evaluate.intervals import share_ratio_interval
+
+    pred, ref = r.get(f"{feature}.prediction"), r.get(f"{feature}.{base}")
+    if not pred or not ref or pred["share"] is None or not ref["share"]:
+        return f"- (target {factor:g}x): NOT met"
+    value = pred["share"] / ref["share"]
+    bounds = share_ratio_interval(pred["correct_per_pair"], pred["matches_per_pair"],
+                                  ref["correct_per_pair"], ref["matches_per_pair"])
+    text = f"{value:.2f}x"
+    if bounds is not None:
+        text += f" [95 % CI {bounds[0]:.2f}, {bounds[1]:.2f}]"
+    if bounds is not None and bounds[0] >= factor:
+        verdict = "met (the interval clears it)"
+    elif value >= factor:
+        verdict = "met by the point value, not by the interval"
+    else:
+        verdict = "NOT met"
+    return f"{text} (target {factor:g}x): {verdict}"
 
 
 def target_table(r: dict[str, Any]) -> str:
@@ -297,24 +316,14 @@ def target_table(r: dict[str, Any]) -> str:
             auc = "-" if m["auc"] is None else f"{m['auc']:.2f}"
             lines.append(f"| {feature.upper()} | {method} | {100 * m['share']:.1f} | "
                          f"{m['correct']} | {m['kp_per_img']:.1f} | {auc} |")
-    s, o = (lambda f, m: (r.get(f"{f}.{m}") or {}).get("share")), r.get
-    sift_p, sift_d, sift_i = s("sift", "prediction"), s("sift", "no_prediction"), s(
-        "sift", "inverted")
-    orb_p, orb_d = s("orb", "prediction"), s("orb", "no_prediction")
-    cp = (o("sift.prediction") or {}).get("correct", 0)
-    cd = (o("sift.no_prediction") or {}).get("correct", 0)
-    ok = [
-        sift_p is not None and sift_d is not None and sift_p >= 3 * sift_d,
-        sift_p is not None and sift_i is not None and sift_p >= 2 * sift_i,
-        cp >= cd,
-        orb_p is not None and orb_d is not None and orb_p >= 2 * orb_d,
-    ]
-    mark = ["met" if x else "NOT met" for x in ok]
+    cp = (r.get("sift.prediction") or {}).get("correct", 0)
+    cd = (r.get("sift.no_prediction") or {}).get("correct", 0)
     lines += ["",
-              f"- SIFT share vs direct: {_ratio(sift_p, sift_d)} (target 3x): {mark[0]}",
-              f"- SIFT share vs inverted gray: {_ratio(sift_p, sift_i)} (target 2x): {mark[1]}",
-              f"- SIFT correct matches {cp} vs direct {cd} (target >=): {mark[2]}",
-              f"- ORB share vs direct: {_ratio(orb_p, orb_d)} (target 2x): {mark[3]}", ""]
+              f"- SIFT share vs direct: {_against(r, 'sift', 'no_prediction', 3)}",
+              f"- SIFT share vs inverted gray: {_against(r, 'sift', 'inverted', 2)}",
+              f"- SIFT correct matches {cp} vs direct {cd} (target >=): "
+              f"{'met' if cp >= cd else 'NOT met'}",
+              f"- ORB share vs direct: {_against(r, 'orb', 'no_prediction', 2)}", ""]
     return "\n".join(lines)
 
 

@@ -110,6 +110,8 @@ class _Pool:
         self.n_images = 0
         self.n_query_keypoints = 0
         self.n_target_keypoints = 0
+        self.correct_per_pair: list[int] = []
+        self.matches_per_pair: list[int] = []
 
     def add(self, m: Matches) -> None:
         self.scores.append(m.ratio)
@@ -118,6 +120,8 @@ class _Pool:
         self.n_images += 1
         self.n_query_keypoints += m.n_query
         self.n_target_keypoints += m.n_target
+        self.correct_per_pair.append(int(np.count_nonzero(m.correct)))
+        self.matches_per_pair.append(len(m.correct))
 
     def result(self) -> FeatureResult:
         s = np.concatenate(self.scores) if self.scores else np.zeros(0)
@@ -137,6 +141,8 @@ class _Pool:
             n_images=self.n_images,
             n_query_keypoints=self.n_query_keypoints,
             n_target_keypoints=self.n_target_keypoints,
+            correct_per_pair=tuple(self.correct_per_pair),
+            matches_per_pair=tuple(self.matches_per_pair),
         )
 
 

@@ -35,9 +35,10 @@ __all__ = [
 
 REPORT_NAME = "report.json"
 # 2: AUC/EER over correspondences, the ranking AUC/EER of schema 1 kept beside; 3: the
-# baselines "inverted" and "ceiling" beside "no_prediction", keypoint counts (3 reads 2)
-SCHEMA = 3
-_READS = (2, 3)
+# baselines "inverted" and "ceiling" beside "no_prediction", keypoint counts (3 reads 2); 4: the
+# per-pair counts behind the confidence intervals (4 reads 2 and 3, without intervals)
+SCHEMA = 4
+_READS = (2, 3, 4)
 DIRECTIONS: tuple[str, ...] = ("rgb2thermal", "thermal2rgb")
 _ROC_POINTS = 201  # ROC curves are stored resampled on this many FPR values
 
@@ -77,6 +78,10 @@ class FeatureResult:
         implementation: Which implementation of the detector ran, e.g. "OpenCV 5.1.0" or
             our SURF's "sedift (numpy + OpenCV primitives); OpenCV's: ..." (None: not
             recorded, e.g. a report written before this field).
+        correct_per_pair: Correct matches of each image pair, in the evaluation's order (the
+            same order for every method of a report): what the bootstrap intervals of
+            :mod:`sedift_model.evaluate.intervals` resample; empty in reports before schema 4.
+        matches_per_pair: Matches of each image pair, same order.
     """
 
     auc: float | None
@@ -93,6 +98,17 @@ class FeatureResult:
     fpr: tuple[float, ...] = ()
     tpr: tuple[float, ...] = ()
     implementation: str | None = None
+    correct_per_pair: tuple[int, ...] = ()
+    matches_per_pair: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.correct_per_pair) != len(self.matches_per_pair):
+            raise ValueError(
+                f"correct_per_pair ({len(self.correct_per_pair)} pairs) and matches_per_pair "
+                f"({len(self.matches_per_pair)}) must list the same pairs")
+        if self.correct_per_pair and (sum(self.correct_per_pair) != self.n_correct
+                                      or sum(self.matches_per_pair) != self.n_matches):
+            raise ValueError("the per-pair counts must add up to n_correct and n_matches")
 
     @property
     def recall(self) -> float | None:
@@ -143,6 +159,8 @@ class FeatureResult:
         n_images: int,
         n_query_keypoints: int = 0,
         n_target_keypoints: int = 0,
+        correct_per_pair: tuple[int, ...] = (),
+        matches_per_pair: tuple[int, ...] = (),
     ) -> FeatureResult:
         """Build from the full correspondence ROC curve (stored resampled, for plotting) and
         the figures; NaN figures become None."""
@@ -166,6 +184,8 @@ class FeatureResult:
             n_images=n_images,
             n_query_keypoints=n_query_keypoints,
             n_target_keypoints=n_target_keypoints,
+            correct_per_pair=tuple(correct_per_pair),
+            matches_per_pair=tuple(matches_per_pair),
             fpr=tuple(float(v) for v in grid),
             tpr=tuple(round(float(v), 6) for v in ys),
         )

@@ -14,6 +14,7 @@ import pathlib
 from collections.abc import Sequence
 
 from sedift_data.atomic import atomic_write_text
+from sedift_model.evaluate.intervals import CONFIDENCE, share_interval, share_ratio_interval
 from sedift_model.evaluate.l1 import CATEGORIES, CATEGORY_TITLES
 from sedift_model.evaluate.matching import FEATURES
 from sedift_model.evaluate.report import DIRECTIONS, EvaluationReport, FeatureResult
@@ -243,8 +244,66 @@ def render_matching_tables(reports: Sequence[EvaluationReport]) -> str:
                                  _fmt(res.ranking_auc), _fmt(res.ranking_eer)])
     if body:
         out += ["Matches behind the figures", "", _md_table(header, body)]
+    out += _against_baselines(rows, feats)
     out += _implementation_note(reports, feats)
     return "\n".join(out).rstrip() + "\n"
+
+
+def _interval(value: float | None, bounds: tuple[float, float] | None, *, scale: float = 1.0,
+              digits: int = 1, unit: str = "") -> str:
+    """``value [low, high]`` (``\u2013`` for a missing value, no brackets without bounds)."""
+    if value is None or not math.isfinite(value):
+        return "\u2013"
+    text = f"{value * scale:.{digits}f}{unit}"
+    if bounds is None:
+        return text
+    lo, hi = (f"{b * scale:.{digits}f}" if math.isfinite(b) else "\u221e" for b in bounds)
+    return f"{text} [{lo}, {hi}]"
+
+
+def _ratio(res: FeatureResult, base: FeatureResult | None) -> str:
+    """The share ratio of ``res`` over ``base`` with its paired bootstrap interval."""
+    if base is None or base.unavailable or not res.correct_share or not base.correct_share:
+        return "\u2013"
+    value = res.correct_share / base.correct_share
+    bounds = None
+    if len(res.correct_per_pair) == len(base.correct_per_pair):
+        bounds = share_ratio_interval(res.correct_per_pair, res.matches_per_pair,
+                                      base.correct_per_pair, base.matches_per_pair)
+    return _interval(value, bounds, digits=2, unit="x")
+
+
+def _against_baselines(rows: list[tuple[str, dict[str, EvaluationReport]]], feats: list[str]
+                       ) -> list[str]:
+    """Each prediction's correct share against the baselines on the same pairs, with bootstrap
+    intervals over the pairs (:mod:`sedift_model.evaluate.intervals`): how a claim such as
+    "3x the direct match" is read on a small test split."""
+    header = ["Feature", "Network", "Direction", f"Correct % [{CONFIDENCE:.0%} CI]",
+              f"x {NO_PREDICTION} [{CONFIDENCE:.0%} CI]",
+              f"x {BASELINE_TITLES['inverted']} [{CONFIDENCE:.0%} CI]",
+              "Correct matches", f"Correct matches, {NO_PREDICTION}"]
+    body = []
+    for f in feats:
+        for label, per in rows:
+            for d, r in per.items():
+                methods = r.matching.get(f, {})
+                res = methods.get("prediction")
+                if res is None or res.unavailable:
+                    continue
+                direct, inverted = methods.get("no_prediction"), methods.get("inverted")
+                if direct is None and inverted is None:
+                    continue  # evaluated without baselines (--no-baseline)
+                share = _interval(res.correct_share,
+                                  share_interval(res.correct_per_pair, res.matches_per_pair)
+                                  if res.correct_per_pair else None, scale=100.0)
+                body.append([_FEATURE_TITLES[f], label, _DIRECTION_TITLES[d], share,
+                             _ratio(res, direct), _ratio(res, inverted), str(res.n_correct),
+                             str(direct.n_correct) if direct is not None else "\u2013"])
+    if not body:
+        return []
+    return ["", "Prediction against the baselines (correct share; intervals: bootstrap over "
+                "the image pairs, the same pairs for both methods of a ratio)", "",
+            _md_table(header, body)]
 
 
 def _implementation_note(reports: Sequence[EvaluationReport], feats: list[str]) -> list[str]:

@@ -107,7 +107,8 @@ def test_l1_table_writes_nan_as_null_and_reads_it_back() -> None:
 def _report() -> EvaluationReport:
     fr = FeatureResult.from_curve([0, 0.5, 1], [0, 0.4, 0.6], auc=0.5, eer=math.nan,
                                   ranking_auc=0.7, ranking_eer=0.3, n_matches=10,
-                                  n_correspondences=8, n_correct=5, n_images=2)  # fmt: skip
+                                  n_correspondences=8, n_correct=5, n_images=2,
+                                  correct_per_pair=(2, 3), matches_per_pair=(4, 6))  # fmt: skip
     return EvaluationReport(
         label="Regular, L1", arch="regular", loss="L1", direction="rgb2thermal",
         checkpoint="c", data="d", split="test", n_images=2, l1=_l1(),
@@ -119,7 +120,8 @@ def _report() -> EvaluationReport:
 
 def test_report_json_round_trip(tmp_path: pathlib.Path) -> None:
     d = _report().to_dict()
-    assert list(d)[:3] == ["schema", "label", "arch"] and d["schema"] == 3
+    assert list(d)[:3] == ["schema", "label", "arch"] and d["schema"] == 4
+    assert d["matching"]["sift"]["prediction"]["correct_per_pair"] == [2, 3]
     assert d["matching"]["sift"]["prediction"]["eer"] is None  # from_curve: NaN -> None
     path = write_report_json(_report(), tmp_path)
     again = read_report(path)
@@ -134,5 +136,9 @@ def test_report_bad_values_name_the_key(tmp_path: pathlib.Path) -> None:
     with pytest.raises(ReportError, match=r"EvaluationReport\.matching\['sift'\]\['prediction'\]"
                                           r": FeatureResult\.n_correct: expected int"):
         read_report(tmp_path / "report.json")
-    with pytest.raises(ValueError, match=r"schema 1, this version reads \(2, 3\)"):
+    d["matching"]["sift"]["prediction"]["n_correct"] = 5
+    d["matching"]["sift"]["prediction"]["correct_per_pair"] = [2, 4]  # adds up to 6, not 5
+    with pytest.raises(ValueError, match="add up to n_correct"):
+        EvaluationReport.from_dict(d)
+    with pytest.raises(ValueError, match=r"schema 1, this version reads \(2, 3, 4\)"):
         EvaluationReport.from_dict({**d, "schema": 1})

@@ -340,3 +340,40 @@ def test_tables_show_baselines_and_counts_per_image() -> None:
     old = EvaluationReport.from_dict(d)
     assert "*inverted input*" not in render_tables([old])
     assert L1Accumulator is not None
+
+
+def test_tables_show_ratios_to_the_baselines_with_intervals() -> None:
+    from sedift_model.evaluate.report import EvaluationReport
+
+    items = _inverted_items(3)
+    res = evaluate_items(items, matching=MatchingConfig(features=("sift",)),
+                         thermal_target=True)
+    pred = res.matching["sift"]["prediction"]
+    direct = res.matching["sift"]["no_prediction"]
+    assert len(pred.correct_per_pair) == 3 and sum(pred.correct_per_pair) == pred.n_correct
+    report = EvaluationReport(label="Regular, L1", arch="regular", loss="L1",
+                              direction="rgb2thermal", checkpoint="c", data="d", split="test",
+                              n_images=3, l1=res.l1, matching=res.matching)
+    text = render_tables([report])
+    assert "Prediction against the baselines" in text
+    row = next(line for line in text.split("Prediction against the baselines")[1].splitlines()
+               if line.startswith("| SIFT | Regular, L1"))
+    cells = [c.strip() for c in row.split("|")][1:-1]
+    # the prediction is the target and so is the inverted input: all correct, ratio exactly 1
+    assert cells[3] == "100.0 [100.0, 100.0]"
+    assert cells[5] == "1.00x [1.00, 1.00]"
+    assert cells[4].startswith(f"{1.0 / direct.correct_share:.2f}x [")
+    assert cells[6:] == [str(pred.n_correct), str(direct.n_correct)]
+    # the per-pair counts survive report.json; a schema-3 report (none) shows no interval
+    again = EvaluationReport.from_dict(report.to_dict())
+    assert again.matching["sift"]["prediction"].correct_per_pair == pred.correct_per_pair
+    d = report.to_dict()
+    d["schema"] = 3
+    for per in d["matching"].values():
+        for r in per.values():
+            r.pop("correct_per_pair")
+            r.pop("matches_per_pair")
+    old_text = render_tables([EvaluationReport.from_dict(d)])
+    old_row = next(line for line in old_text.split("Prediction against")[1].splitlines()
+                   if line.startswith("| SIFT | Regular, L1"))
+    assert [c.strip() for c in old_row.split("|")][4] == "100.0"
