@@ -29,7 +29,9 @@ images.
 
 Run by hand: ``python benchmarks/bench_real.py`` (the default recipe, about 10 CPU-minutes at
 240x320 for 40 epochs on the samples), ``--variants l1-paper,default`` to compare variants in
-one run, ``--list`` for the variants.
+one run, ``--list`` for the variants. ``--split in-scene`` tests on later frames of the LLVIP
+scene the network trains on (the same fixed camera; 30 train, 5 val, 10 test pairs) instead of
+on unseen scenes: a test of what a few hundred pairs from a handful of cameras can give.
 """
 
 from __future__ import annotations
@@ -76,31 +78,63 @@ def _vifb_split(name: str) -> str:
     return "test" if digest < 7 else ("val" if digest < 9 else "train")
 
 
-def write_pairs_csv(samples: pathlib.Path, path: pathlib.Path) -> pathlib.Path:
-    """The LLVIP and VIFB samples as an ``import-aligned --pair-by csv`` list, with a
-    sequence-grouped split: LLVIP's official one (train = scene 01, test = scenes 19 and 20;
-    the scene is the stem's first two digits), VIFB by :func:`_vifb_split`."""
+#: Splits of the samples: ``scenes`` (test scenes never seen in training) and ``in-scene``
+#: (test = later frames of the training scene, from the same fixed camera).
+SPLITS = ("scenes", "in-scene")
+#: ``in-scene``: LLVIP scene 01's frames up to this number train, the next two validate, the
+#: rest (010023-010030, 010101, 010102) test.
+_IN_SCENE_LAST_TRAIN = 20
+
+
+def _in_scene_split(stem: str) -> str:
+    frame = int(stem[2:])  # 010001 -> 1, 010101 -> 101
+    if frame <= _IN_SCENE_LAST_TRAIN:
+        return "train"
+    return "val" if frame <= _IN_SCENE_LAST_TRAIN + 2 else "test"
+
+
+def write_pairs_csv(samples: pathlib.Path, path: pathlib.Path, split: str = "scenes"
+                    ) -> pathlib.Path:
+    """The LLVIP and VIFB samples as an ``import-aligned --pair-by csv`` list.
+
+    ``split="scenes"``: sequence-grouped, LLVIP's official split (train = scene 01, test =
+    scenes 19 and 20; the scene is the stem's first two digits), VIFB by :func:`_vifb_split`.
+    ``split="in-scene"``: LLVIP scene 01 only, split by frame (:func:`_in_scene_split`; the
+    sequences are the three frame ranges), with VIFB's train and val images; a test of new
+    frames from a camera the network has seen, not of new scenes."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     rows = ["rgb,thermal,key,split,sequence,category"]
-    for folder, split in (("Train", "train"), ("Test", "test")):
+    for folder, official in (("Train", "train"), ("Test", "test")):
         for vi in sorted((samples / "llvip" / f"{folder}_LLVIP_vi").glob("*.jpg")):
             ir = vi.parent.parent / f"{folder}_LLVIP_ir" / vi.name
+            if split == "scenes":
+                part, sequence = official, f"llvip-{vi.stem[:2]}"
+            elif vi.stem.startswith("01"):
+                part = _in_scene_split(vi.stem)
+                sequence = f"llvip-01-{part}"
+            else:
+                continue
             rows.append(f"{vi.relative_to(samples)},{ir.relative_to(samples)},llvip-{vi.stem},"
-                        f"{split},llvip-{vi.stem[:2]},urban")
+                        f"{part},{sequence},urban")
     for vi in sorted((samples / "vifb" / "input" / "VI").glob("*.jpg")):
         ir = vi.parent.parent / "IR" / vi.name
+        part = _vifb_split(vi.stem)
+        if split == "in-scene" and part == "test":
+            continue
         rows.append(f"{vi.relative_to(samples)},{ir.relative_to(samples)},vifb-{vi.stem},"
-                    f"{_vifb_split(vi.stem)},vifb-{vi.stem},urban")
+                    f"{part},vifb-{vi.stem},urban")
     path.write_text("\n".join(rows) + "\n")
     return path
 
 
-def make_samples_dataset(out: pathlib.Path) -> pathlib.Path:
+def make_samples_dataset(out: pathlib.Path, split: str = "scenes") -> pathlib.Path:
     """Import the samples (LLVIP + VIFB) with ``sedift-data import-aligned`` as a user would:
     generic mode with a pairs CSV (the two sets in one dataset, the split above), the default
     480x640 grid and ``fit`` resize (padding marked not valid), thermal as 8-bit
     ``intensity``. Training and evaluation then down-scale to ``--size``."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    pairs = write_pairs_csv(SAMPLES.resolve(), out.parent / "pairs.csv")
+    pairs = write_pairs_csv(SAMPLES.resolve(), out.parent / "pairs.csv", split)
     exe = pathlib.Path(sys.executable).with_name("sedift-data")
     cmd = [str(exe) if exe.exists() else "sedift-data", "import-aligned", str(SAMPLES.resolve()),
            "--pair-by", "csv", "--pairs", str(pairs), "--dataset", "llvip+vifb",
@@ -246,6 +280,11 @@ def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
         g, t = _gray_and_thermal_u8(sample, size_hw)
         gray.append(g)
         truth.append(t)
+    train = open_dataset(data).select(split="train")
+    train_thermal = [_gray_and_thermal_u8(s, size_hw)[1] for s in train]
+    # a fixed camera's background: what a network that memorised the training scene shows
+    median = (np.median(np.stack(train_thermal), axis=0).astype(np.uint8) if train_thermal
+              else np.zeros((h, w), np.uint8))
 
     def blur(img: Any, sigma: float) -> Any:
         return cv2.GaussianBlur(img.astype(np.float32), (0, 0), sigma)
@@ -265,6 +304,7 @@ def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
                                              for t, g in zip(truth, gray, strict=True)],
         "truth blurred 8 px + gray detail": [coarse_plus_detail(t, g, 8)
                                              for t, g in zip(truth, gray, strict=True)],
+        "median training thermal (no test input)": [median] * len(truth),
     }
     lines = [f"oracles on {len(truth)} test pairs at {h}x{w} (plain protocol):", "",
              "| made-up prediction | SIFT % (correct, kp/img) | ORB % (correct, kp/img) |",
@@ -337,6 +377,10 @@ def main() -> int:
                    "reach (blurred, low contrast, coarse layout + visible detail)")
     p.add_argument("--data", type=pathlib.Path, default=None,
                    help="a dataset to use instead of the samples (train/val/test splits)")
+    p.add_argument("--split", choices=SPLITS, default="scenes",
+                   help="how the samples are split: 'scenes' (test scenes unseen in "
+                   "training, sequence-grouped) or 'in-scene' (test = later frames of the "
+                   "LLVIP scene the network trains on) [default: scenes]")
     p.add_argument("--size", default="240x320", help="HxW to train and evaluate at")
     p.add_argument("--width", type=float, default=0.125)
     p.add_argument("--epochs", type=int, default=40)
@@ -366,7 +410,7 @@ def main() -> int:
             print(f"no samples at {SAMPLES}; pass --data", file=sys.stderr)
             return 1
         else:
-            data = make_samples_dataset(work / "data")
+            data = make_samples_dataset(work / "data", args.split)
         if args.oracles:
             size_hw = tuple(int(v) for v in args.size.split("x"))
             print(oracles(data, (size_hw[0], size_hw[1])), flush=True)
