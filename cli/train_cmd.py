@@ -54,6 +54,15 @@ from sedift_model.choices import ARCHS, HEADS
     "--monitor sift, a new lowest validation L1 (0 = never stop early).",
 )
 @click.option(
+    "--patience-steps",
+    type=int,
+    default=1000,
+    show_default=True,
+    help="Never stop early after fewer optimiser steps than this without progress: on a small "
+    "training split (an epoch of a few steps) the patience grows to "
+    "ceil(N / steps per epoch) epochs (0 = --patience epochs only).",
+)
+@click.option(
     "--batch-size",
     type=int,
     default=4,

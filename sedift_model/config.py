@@ -148,7 +148,11 @@ class TrainConfig:
         epochs: Maximum number of epochs (paper: 200).
         patience: Stop when the monitored value has not improved for this many epochs (paper:
             10, on the validation L1); with ``monitor="sift"`` a new lowest validation L1 also
-            counts as progress.
+            counts as progress. 0 never stops early.
+        patience_steps: The patience is never shorter than this many optimiser steps
+            (:meth:`patience_epochs`): on a small training split an epoch is a handful of
+            steps, and ten of them are too few to judge a network that starts learning after
+            a few hundred (measured on the real samples: docs/model.md). 0 = epochs only.
         batch_size: Samples per optimiser step (per process under DDP).
         lr: Adam learning rate for the generator and the discriminator; None = the paper's
             1e-4 at width 1.0, ``min(1e-3, 1e-4 / width)`` for narrower networks (which learn
@@ -188,6 +192,7 @@ class TrainConfig:
     monitor: Monitor = "sift"
     epochs: int = 200
     patience: int = 10
+    patience_steps: int = 1000
     batch_size: int = 4
     lr: float | None = None
     weight_decay: float = 1e-5
@@ -234,7 +239,7 @@ class TrainConfig:
         for name in ("epochs", "batch_size"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("patience", "workers", "threads", "norm_samples"):
+        for name in ("patience", "patience_steps", "workers", "threads", "norm_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.monitor not in ("l1", "sift"):
@@ -276,6 +281,21 @@ class TrainConfig:
         if self.direction == "thermal2rgb":
             return DEFAULT_TARGET_RANGE["thermal2rgb"]
         return THERMAL_RANGE_BY_UNIT.get(thermal_unit, THERMAL_RANGE_BY_UNIT["celsius"])
+
+    def patience_epochs(self, steps_per_epoch: int) -> int:
+        """Epochs without progress after which the run stops, for an epoch of
+        ``steps_per_epoch`` optimiser steps: ``patience``, or more when ``patience_steps``
+        asks for more, ``ceil(patience_steps / steps_per_epoch)``; 0 when ``patience`` is 0
+        (never stop early).
+
+        >>> cfg = TrainConfig(data="d", out="o", patience=10, patience_steps=1000)
+        >>> cfg.patience_epochs(250), cfg.patience_epochs(63), cfg.patience_epochs(8)
+        (10, 16, 125)
+        """
+        if self.patience == 0:
+            return 0
+        steps = max(int(steps_per_epoch), 1)
+        return max(self.patience, -(-self.patience_steps // steps))
 
     def per_image_for(self, thermal_unit: str = "celsius") -> bool:
         """Whether this run standardises per image on a dataset of ``thermal_unit``."""

@@ -16,14 +16,17 @@ folder gets:
   the lowest validation L1).
 
 Early stopping: stop after ``patience`` epochs without a new best monitored value (0 disables
-it), at most ``epochs`` epochs; with ``monitor="sift"`` an epoch whose validation L1 is the
-lowest yet also resets the count (the SIFT counts of a small validation set are noisy: on the
-synthetic demo the run stopped at epoch 20 while the validation L1 was still falling, 5.4 ->
-2.4 °C). Optimiser Adam (betas 0.9, 0.999) with L2 regularisation
-(``weight_decay``); the loss is ``alpha * L1 + gamma * gradient L1 [+ beta * GAN]``; with
-``loss="l1+cgan"`` the PatchGAN discriminator is trained alternately (pix2pix: D on real and
-detached fake pairs, then G). One run's state and epoch: :class:`sedift_model._trainer.Trainer`;
-the DDP plumbing: :mod:`sedift_model._distributed`.
+it), but never after fewer than ``patience_steps`` optimiser steps without one
+(:meth:`TrainConfig.patience_epochs`: on 30 training pairs an epoch is 8 steps; the default
+recipe on new frames of a seen real scene matched no better than the gray image at epoch 40
+and 3x better at epoch 120), at most ``epochs`` epochs; with ``monitor="sift"`` an epoch
+whose validation L1 is the lowest yet also resets the count (the SIFT counts of a small
+validation set are noisy: on the synthetic demo the run stopped at epoch 20 while the
+validation L1 was still falling, 5.4 -> 2.4 °C). Optimiser Adam (betas 0.9, 0.999) with L2
+regularisation (``weight_decay``); the loss is ``alpha * L1 + gamma * gradient L1
+[+ beta * GAN]``; with ``loss="l1+cgan"`` the PatchGAN discriminator is trained alternately
+(pix2pix: D on real and detached fake pairs, then G). One run's state and epoch:
+:class:`sedift_model._trainer.Trainer`; the DDP plumbing: :mod:`sedift_model._distributed`.
 
 Under ``torchrun`` (``WORLD_SIZE`` > 1) the generator is wrapped in DistributedDataParallel
 (gloo on CPU, nccl on CUDA); each rank takes its share of every epoch; validation sums are
@@ -193,9 +196,14 @@ def _run(trainer: Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) ->
             val_split=trainer.val_split,
         )
     stopped_early = False
+    patience = config.patience_epochs(len(trainer.train_loader))
+    if patience != config.patience:
+        logger.info("early stopping after %d epochs without progress (%d steps per epoch, "
+                    "patience_steps %d)", patience, len(trainer.train_loader),
+                    config.patience_steps)
     if trainer.start_epoch >= config.epochs:
         logger.info("run already has %d epochs (>= %d)", trainer.start_epoch, config.epochs)
-    elif config.patience and progress.bad_epochs >= config.patience:
+    elif patience and progress.bad_epochs >= patience:
         stopped_early = True
     for epoch in range(trainer.start_epoch + 1, config.epochs + 1):
         if stopped_early:
@@ -237,7 +245,7 @@ def _run(trainer: Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) ->
             val_l1,
             " (best)" if improved else "",
         )
-        if config.patience and progress.bad_epochs >= config.patience:
+        if patience and progress.bad_epochs >= patience:
             stopped_early = epoch < config.epochs
             break
     last_epoch = progress.history[-1]["epoch"] if progress.history else trainer.start_epoch

@@ -101,10 +101,26 @@ def test_existing_run_is_not_overwritten_and_resume_checks_the_config(
 
 def test_early_stopping(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
     # lr 0: the weights never change, so validation never improves after epoch 1
-    result = train(_config(data_dir, tmp_path / "r", epochs=10, patience=2, lr=0.0), progress=False)
+    result = train(_config(data_dir, tmp_path / "r", epochs=10, patience=2, patience_steps=0,
+                           lr=0.0), progress=False)
     assert result.stopped_early
     assert result.epochs == 3 and result.best_epoch == 1
     assert [r["improved"] for r in result.history] == [1, 0, 0]
+
+
+def test_patience_is_never_shorter_than_patience_steps(data_dir: pathlib.Path,
+                                                       tmp_path: pathlib.Path) -> None:
+    # 6 training samples in batches of 3: 2 steps per epoch; 7 steps of patience = 4 epochs
+    cfg = _config(data_dir, tmp_path / "p", epochs=10, patience=2, patience_steps=7, lr=0.0)
+    assert cfg.patience_epochs(2) == 4
+    result = train(cfg, progress=False)
+    assert result.stopped_early and result.best_epoch == 1
+    assert result.epochs == 5  # epoch 1, then 4 epochs without progress
+    # a large epoch keeps the epoch patience; patience 0 never stops, whatever the steps
+    assert cfg.patience_epochs(1000) == 2
+    assert cfg.replace(patience=0).patience_epochs(1) == 0
+    with pytest.raises(ValueError, match="patience_steps must be >= 0"):
+        cfg.replace(patience_steps=-1)
 
 
 def test_l1_cgan_trains_the_discriminator(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
@@ -287,8 +303,8 @@ def test_sift_monitor_waits_while_the_l1_still_falls(
                 "val_sift_share": 0.1}
 
     monkeypatch.setattr(Trainer, "validate", scripted)
-    result = train(_config(data_dir, tmp_path / "s", epochs=10, patience=2, monitor="sift"),
-                   progress=False)
+    result = train(_config(data_dir, tmp_path / "s", epochs=10, patience=2, patience_steps=0,
+                           monitor="sift"), progress=False)
     # best.pt stays the SIFT choice (epoch 1), but the run goes on until the L1 is flat
     assert result.best_epoch == 1
     assert result.stopped_early and result.epochs == 7
