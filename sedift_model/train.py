@@ -196,6 +196,11 @@ def _run(trainer: Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) ->
             val_split=trainer.val_split,
         )
     stopped_early = False
+    best_row = next((r for r in progress.history if r.get("epoch") == progress.best_epoch), None)
+    if best_row is not None:
+        # the best epoch's score by this version's rule (a run resumed from an older version
+        # may have saved a score on another scale)
+        progress.best_score = trainer.score(best_row)
     patience = config.patience_epochs(len(trainer.train_loader))
     if patience != config.patience:
         logger.info("early stopping after %d epochs without progress (%d steps per epoch, "

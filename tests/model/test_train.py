@@ -348,3 +348,26 @@ def test_validation_reports_the_direct_match(data_dir: pathlib.Path,
     # the inputs matched against the targets do not change with the weights
     assert first["val_sift_direct_correct"] == second["val_sift_direct_correct"] >= 0
     assert 0.0 <= first["val_sift_direct_share"] <= 1.0
+
+
+def test_resume_rescores_the_best_epoch(data_dir: pathlib.Path, tmp_path: pathlib.Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a last.pt whose best score is on another scale (an older version's SIFT count, -16) must
+    # not freeze best.pt: the resumed run scores its best epoch again by the current rule
+    from sedift_model._trainer import Trainer
+    from sedift_model.checkpoint import save_checkpoint
+
+    l1_by_epoch = iter([0.5, 0.4, 0.3])
+
+    def scripted(self: Trainer) -> dict[str, float]:
+        return {"val_l1": next(l1_by_epoch)}
+
+    monkeypatch.setattr(Trainer, "validate", scripted)
+    run = tmp_path / "old"
+    train(_config(data_dir, run, epochs=1, monitor="l1"), progress=False)
+    saved = read_checkpoint(run / "last.pt")
+    saved["state"]["best_score"] = -16.0
+    save_checkpoint(run / "last.pt", saved)
+    resumed = train(_config(data_dir, run, epochs=3, monitor="l1", resume=True), progress=False)
+    assert [r["improved"] for r in resumed.history] == [1, 1, 1]
+    assert resumed.best_epoch == 3
