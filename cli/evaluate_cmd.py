@@ -130,11 +130,13 @@ def evaluate(
 
     Prints the per-pixel L1 table (Objects / Buildings / Nature / All, in the paper's [-1, 1]
     units and in °C for thermal), and the AUC and EER of intermodal feature matching (SIFT,
-    SURF, ORB) for the prediction and for the "no prediction" baseline: positives are the
-    correspondences (query keypoints with a target keypoint under --max-distance-px),
-    negatives the wrong matches, the threshold is Lowe's ratio; the ranking AUC/EER (positives
-    = the correct matches only) and the counts follow. Writes report.json, the tables as
-    Markdown, ROC curves and example triptychs as PNG. Exact definitions: docs/evaluation.md.
+    SURF, ORB) for the prediction and for the baselines ("no prediction", "inverted input",
+    "ceiling"): positives are the correspondences (query keypoints with a target keypoint
+    under --max-distance-px), negatives the wrong matches, the threshold is Lowe's ratio; the
+    ranking AUC/EER (positives = the correct matches only) and the counts follow, then the
+    prediction's correct share and its ratios to both lower baselines with 95 % bootstrap
+    intervals over the image pairs. Writes report.json, the tables as Markdown, ROC curves and
+    example triptychs as PNG. Exact definitions: docs/evaluation.md.
     """
     from sedift_model import EvaluationConfig, MatchingConfig
     from sedift_model.evaluate import evaluate as run_evaluation
