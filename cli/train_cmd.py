@@ -114,9 +114,7 @@ from sedift_model.choices import ARCHS, HEADS
     default="sift",
     show_default=True,
     help="What picks best.pt and drives early stopping: the validation L1, or the validation "
-    "predictions' SIFT matches against their targets (the evaluation's protocol): the "
-    "highest correct share among the epochs with at least as many correct matches as the "
-    "inputs matched directly, else the most correct matches.",
+    "predictions' correct SIFT matches against their targets (the evaluation's protocol).",
 )
 @click.option(
     "--normalise",
@@ -255,9 +253,7 @@ def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
         key = next((k for k in units if k in row), None)
         unit = units[key] if key else unit
         in_units = f" ({row[key]:.2f} {unit})" if key else ""
-        sift = (f"  val SIFT correct {row['val_sift_correct']:.0f} "
-                f"({100 * row['val_sift_share']:.1f} %; direct "
-                f"{row.get('val_sift_direct_correct', 0):.0f})"
+        sift = (f"  val SIFT correct {row['val_sift_correct']:.0f}"
                 if "val_sift_correct" in row else "")
         mark = "  *best" if row.get("improved") else ""
         click.echo(
@@ -271,8 +267,7 @@ def train(data: pathlib.Path, out: pathlib.Path, **options: Any) -> None:
     else:
         scale = result.normalisation.unit_to_target_scale
         unit = result.normalisation.target_unit_label
-        by = ("most precise val SIFT matching" if config.monitor == "sift"
-              else "lowest val L1")
+        by = "most val SIFT matches" if config.monitor == "sift" else "lowest val L1"
         best = (
             f"best.pt = epoch {result.best_epoch} ({by}; its val L1 {result.best_val_l1:.4f}, "
             f"{result.best_val_l1 * scale:.2f} {unit})"

@@ -115,7 +115,6 @@ class Trainer:
         self.run_dir = Path(config.out)
         self.progress = RunProgress()
         self.start_epoch = 0
-        self._direct: tuple[float, float] | None = None  # validation inputs vs targets
         self._open_data(None if saved is None else saved["normalisation"])
         self._build_models()
         if saved is not None:
@@ -286,22 +285,6 @@ class Trainer:
         return loss_d.detach()
 
     @torch.no_grad()
-    def _direct_sift(self) -> tuple[float, float]:
-        """(correct, matches) of the validation *inputs* matched directly against their
-        targets (the "no prediction" baseline of the evaluation, on the validation split):
-        what ``monitor="sift"`` holds each epoch's correct matches against. Computed once."""
-        if self._direct is None:
-            counts = torch.zeros(2, dtype=torch.float64, device=self.device)
-            for batch in self.val_loader:
-                counts += torch.tensor(_sift_counts(batch["input"].numpy(),
-                                                    batch["target"].numpy(),
-                                                    batch["mask"].numpy() > 0.5),
-                                       dtype=torch.float64, device=self.device)
-            counts = ddp.all_reduce(counts, self.dist)
-            self._direct = (counts[0].item(), counts[1].item())
-        return self._direct
-
-    @torch.no_grad()
     def validate(self) -> dict[str, float]:
         """Masked L1 of every validation image, averaged overall and per category."""
         self.model.eval()
@@ -337,33 +320,15 @@ class Trainer:
             sift = ddp.all_reduce(sift, self.dist)
             out["val_sift_correct"] = sift[0].item()
             out["val_sift_share"] = sift[0].item() / sift[1].item() if sift[1] > 0 else 0.0
-            direct_correct, direct_matches = self._direct_sift()
-            out["val_sift_direct_correct"] = direct_correct
-            out["val_sift_direct_share"] = (direct_correct / direct_matches
-                                            if direct_matches > 0 else 0.0)
         return out
 
     def score(self, row: dict[str, Any]) -> float:
-        """The monitored score of a metrics row, lower is better (``TrainConfig.monitor``).
-
-        ``"l1"``: the validation L1. ``"sift"``, in this order: an epoch whose validation
-        predictions give at least as many correct SIFT matches as the validation inputs
-        matched directly (``val_sift_direct_correct``) beats every epoch that gives fewer;
-        among those, the higher correct share wins; among the others, the more correct
-        matches; the L1 / 1000 breaks ties. So best.pt is the epoch that matches most
-        precisely without losing correct matches against the direct match. (The count alone
-        favoured the first epochs, whose near-copies of the input match as the input does:
-        on the real samples it tied epoch 5 with epoch 113, twice as precise; docs/model.md.)
-        """
-        if self.config.monitor != "sift":
-            return float(row["val_l1"])
-        correct = float(row["val_sift_correct"])
-        direct = float(row.get("val_sift_direct_correct", 0.0))
-        if correct >= direct:
-            rank = 1.0 + float(row["val_sift_share"])  # in [1, 2]
-        else:
-            rank = correct / direct  # in [0, 1)
-        return -rank + 1e-3 * float(row["val_l1"])
+        """The monitored score of a metrics row, lower is better (``TrainConfig.monitor``):
+        the validation L1, or minus the validation SIFT correct matches plus the L1 / 1000
+        (which only breaks ties: the L1 is below 1)."""
+        if self.config.monitor == "sift":
+            return -float(row["val_sift_correct"]) + 1e-3 * float(row["val_l1"])
+        return float(row["val_l1"])
 
     # --- saving -----------------------------------------------------------------------------
 

@@ -141,12 +141,10 @@ class TrainConfig:
             standardised per image, :class:`sedift_model.data.Normalisation`), or ``"auto"``:
             per image for 8-bit display (``intensity``) thermal, fixed for °C.
         monitor: What picks ``best.pt`` and drives early stopping: ``"l1"`` (the lowest
-            validation L1, the paper's) or ``"sift"`` (the validation predictions matched
-            against their targets with SIFT, the evaluation's protocol: the highest correct
-            share among the epochs with at least as many correct matches as the validation
-            inputs matched directly, else the most correct matches; ties go to the lower L1;
-            :meth:`sedift_model._trainer.Trainer.score`): a blurred prediction can have the
-            lowest L1 and the fewest keypoints.
+            validation L1, the paper's) or ``"sift"`` (the most correct SIFT matches of the
+            validation predictions against their targets, the evaluation's protocol; ties go
+            to the lower L1): a blurred prediction can have the lowest L1 and the fewest
+            keypoints.
         epochs: Maximum number of epochs (paper: 200).
         patience: Stop when the monitored value has not improved for this many epochs (paper:
             10, on the validation L1); with ``monitor="sift"`` a new lowest validation L1 also

@@ -12,8 +12,8 @@ folder gets:
 - ``last.pt``: full state after every epoch (weights, optimisers, RNG, early-stopping state),
   what ``resume=True`` continues from, exactly;
 - ``best.pt``: weights, config and normalisation of the epoch with the best monitored value
-  (``TrainConfig.monitor``: the most precise validation SIFT matching that keeps the direct
-  match's correct count, or the lowest validation L1).
+  (``TrainConfig.monitor``: the most correct validation SIFT matches, ties to the lower L1, or
+  the lowest validation L1).
 
 Early stopping: stop after ``patience`` epochs without a new best monitored value (0 disables
 it), but never after fewer than ``patience_steps`` optimiser steps without one

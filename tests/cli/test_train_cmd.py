@@ -36,7 +36,7 @@ def test_train_a_few_epochs_and_validation_l1_falls(tmp_path: pathlib.Path) -> N
     assert "\r" not in result.output
     assert sum(line.startswith("epoch ") for line in result.output.splitlines()) == 12
     assert "finished after epoch 12 on cpu; best.pt = epoch " in result.output
-    assert "(most precise val SIFT matching; its val L1 " in result.output
+    assert "(most val SIFT matches; its val L1 " in result.output
     val = _val_l1(run)
     assert len(val) == 12 and min(val) < 0.8 * val[0], val
     # --resume continues to more epochs

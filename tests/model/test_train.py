@@ -255,21 +255,14 @@ def test_gradient_loss_and_sift_monitor(data_dir: pathlib.Path, tmp_path: pathli
         assert row["train_loss"] == pytest.approx(100 * row["train_l1"]
                                                   + 50 * row["train_grad_l1"], rel=1e-4)
         assert row["val_sift_correct"] >= 0 and 0 <= row["val_sift_share"] <= 1
-    # best.pt: the epochs keeping the direct match's correct count first, the highest share
-    # among them; else the most correct matches (ties: lower L1)
-    def keeps(r: dict) -> bool:
-        return r["val_sift_correct"] >= r["val_sift_direct_correct"]
-
-    best = min(rows, key=lambda r: (not keeps(r),
-                                    -r["val_sift_share"] if keeps(r) else -r["val_sift_correct"],
-                                    r["val_l1"]))
+    # best.pt is the epoch with the most correct validation matches (ties: lower L1)
+    best = min(rows, key=lambda r: (-r["val_sift_correct"], r["val_l1"]))
     assert result.best_epoch == best["epoch"]
     assert result.best_val_l1 == pytest.approx(best["val_l1"])
     saved = read_checkpoint(result.best_path)
     assert saved["epoch"] == best["epoch"]
-    rank = (1 + best["val_sift_share"] if keeps(best)
-            else best["val_sift_correct"] / best["val_sift_direct_correct"])
-    assert saved["state"]["best_score"] == pytest.approx(-rank + 1e-3 * best["val_l1"])
+    assert saved["state"]["best_score"] == pytest.approx(
+        -best["val_sift_correct"] + 1e-3 * best["val_l1"])
 
 
 def test_intensity_dataset_trains_per_image(tmp_path: pathlib.Path) -> None:
@@ -307,7 +300,7 @@ def test_sift_monitor_waits_while_the_l1_still_falls(
 
     def scripted(self: Trainer) -> dict[str, float]:
         return {"val_l1": next(l1_by_epoch), "val_sift_correct": next(sift_by_epoch),
-                "val_sift_share": 0.1, "val_sift_direct_correct": 5.0}
+                "val_sift_share": 0.1}
 
     monkeypatch.setattr(Trainer, "validate", scripted)
     result = train(_config(data_dir, tmp_path / "s", epochs=10, patience=2, patience_steps=0,
@@ -318,42 +311,11 @@ def test_sift_monitor_waits_while_the_l1_still_falls(
     assert [r["improved"] for r in result.history] == [1, 0, 0, 0, 0, 0, 0]
 
 
-def test_sift_monitor_prefers_precision_without_losing_correct_matches(
-    data_dir: pathlib.Path, tmp_path: pathlib.Path
-) -> None:
-    from types import SimpleNamespace
-
-    from sedift_model._trainer import Trainer
-
-    cfg = _config(data_dir, tmp_path / "m", monitor="sift")
-    score = lambda **row: Trainer.score(SimpleNamespace(config=cfg), row)  # noqa: E731
-    direct = {"val_sift_direct_correct": 12.0}
-    near_copy = score(val_sift_correct=16.0, val_sift_share=0.04, val_l1=0.25, **direct)
-    learned = score(val_sift_correct=16.0, val_sift_share=0.074, val_l1=0.21, **direct)
-    sparse = score(val_sift_correct=2.0, val_sift_share=0.5, val_l1=0.2, **direct)
-    fewer = score(val_sift_correct=8.0, val_sift_share=0.3, val_l1=0.2, **direct)
-    # as many correct matches as direct and more precise beats both; a precise but sparse
-    # prediction (fewer correct matches than direct) loses to every one that keeps them
-    assert learned < near_copy < fewer < sparse
-    # the L1 only breaks ties
-    assert score(val_sift_correct=16.0, val_sift_share=0.04, val_l1=0.1, **direct) < near_copy
-    assert Trainer.score(SimpleNamespace(config=cfg.replace(monitor="l1")),
-                         {"val_l1": 0.3}) == 0.3
-
-
-def test_validation_reports_the_direct_match(data_dir: pathlib.Path,
-                                             tmp_path: pathlib.Path) -> None:
-    result = train(_config(data_dir, tmp_path / "d", epochs=2, monitor="sift"), progress=False)
-    first, second = result.history
-    # the inputs matched against the targets do not change with the weights
-    assert first["val_sift_direct_correct"] == second["val_sift_direct_correct"] >= 0
-    assert 0.0 <= first["val_sift_direct_share"] <= 1.0
-
-
 def test_resume_rescores_the_best_epoch(data_dir: pathlib.Path, tmp_path: pathlib.Path,
                                         monkeypatch: pytest.MonkeyPatch) -> None:
-    # a last.pt whose best score is on another scale (an older version's SIFT count, -16) must
-    # not freeze best.pt: the resumed run scores its best epoch again by the current rule
+    # a last.pt whose best score is on another scale (a last.pt written before best_score
+    # existed falls back to its best val L1, but a SIFT score is minus a count) must not
+    # freeze best.pt: the resumed run scores its best epoch again by the current rule
     from sedift_model._trainer import Trainer
     from sedift_model.checkpoint import save_checkpoint
 
