@@ -275,13 +275,13 @@ def oracles(data: pathlib.Path, size_hw: tuple[int, int]) -> str:
     from sedift_data import open_dataset
 
     h, w = size_hw
+    dataset = open_dataset(data)
     gray, truth = [], []
-    for sample in open_dataset(data).select(split="test"):
+    for sample in dataset.select(split="test"):
         g, t = _gray_and_thermal_u8(sample, size_hw)
         gray.append(g)
         truth.append(t)
-    train = open_dataset(data).select(split="train")
-    train_thermal = [_gray_and_thermal_u8(s, size_hw)[1] for s in train]
+    train_thermal = [_gray_and_thermal_u8(s, size_hw)[1] for s in dataset.select(split="train")]
     # a fixed camera's background: what a network that memorised the training scene shows
     median = (np.median(np.stack(train_thermal), axis=0).astype(np.uint8) if train_thermal
               else np.zeros((h, w), np.uint8))
