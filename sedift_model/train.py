@@ -201,11 +201,11 @@ def _run(trainer: Trainer, on_epoch: Callable[[dict[str, Any]], None] | None) ->
         # the best epoch's score by this version's rule (a run resumed from an older version
         # may have saved a score on another scale)
         progress.best_score = trainer.score(best_row)
-    patience = config.patience_epochs(len(trainer.train_loader))
+    steps_per_epoch = len(trainer.train_loader)
+    patience = config.patience_epochs(steps_per_epoch)
     if patience != config.patience:
         logger.info("early stopping after %d epochs without progress (%d steps per epoch, "
-                    "patience_steps %d)", patience, len(trainer.train_loader),
-                    config.patience_steps)
+                    "patience_steps %d)", patience, steps_per_epoch, config.patience_steps)
     if trainer.start_epoch >= config.epochs:
         logger.info("run already has %d epochs (>= %d)", trainer.start_epoch, config.epochs)
     elif patience and progress.bad_epochs >= patience:
