@@ -25,11 +25,14 @@ class Example:
 
     Attributes:
         title: Row title (image id, category, L1).
-        input_image: (H, W, 3) uint8 RGB or (H, W) float °C.
-        prediction: (H, W) float: °C for a thermal target, grey in [0, 1] for an RGB target.
+        input_image: (H, W, 3) uint8 RGB or (H, W) float thermal (°C, counts or gray levels).
+        prediction: (H, W) float: thermal in ``unit_label`` for a thermal target, grey in
+            [0, 1] for an RGB target.
         truth: Same kind as ``prediction``; None when unknown.
-        thermal_target: Whether prediction/truth are thermal (°C, colour map).
+        thermal_target: Whether prediction/truth are thermal (colour map and colour bar).
         valid: Optional (H, W) bool; invalid truth pixels are shown blank.
+        unit_label: What thermal values are in, for the colour bar: ``°C``, ``counts`` or
+            ``gray levels`` (8-bit display thermal of imported datasets).
     """
 
     title: str
@@ -38,6 +41,7 @@ class Example:
     truth: npt.NDArray[Any] | None
     thermal_target: bool
     valid: npt.NDArray[np.bool_] | None = None
+    unit_label: str = "°C"
 
 
 def _save(fig: Any, path: pathlib.Path) -> None:
@@ -98,7 +102,7 @@ def plot_examples(
     """Input, prediction and ground truth side by side, one row per example.
 
     Thermal images use one colour scale per row (the truth's valid range, else the
-    prediction's), with a colour bar in °C.
+    prediction's), with a colour bar in the example's ``unit_label``.
 
     Args:
         examples: The rows (at least one).
@@ -136,7 +140,7 @@ def plot_examples(
                 row[2].set_axis_off()
                 row[2].text(0.5, 0.5, "no ground truth", ha="center", va="center")
             if ex.thermal_target and im is not None:
-                fig.colorbar(im, ax=row[1:].tolist(), fraction=0.03, label="°C")
+                fig.colorbar(im, ax=row[1:].tolist(), fraction=0.03, label=ex.unit_label)
             row[0].set_ylabel(ex.title, fontsize=8)
         if title:
             fig.suptitle(title, fontsize=10)

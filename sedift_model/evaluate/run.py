@@ -338,5 +338,6 @@ def _example(item: EvalItem, l1: float, *, norm: Any, sample: Any, thermal: bool
         truth=truth,
         thermal_target=thermal,
         valid=item.valid,
+        unit_label=norm.target_unit_label,
     )
 

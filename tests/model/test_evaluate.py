@@ -377,3 +377,27 @@ def test_tables_show_ratios_to_the_baselines_with_intervals() -> None:
     old_row = next(line for line in old_text.split("Prediction against")[1].splitlines()
                    if line.startswith("| SIFT | Regular, L1"))
     assert [c.strip() for c in old_row.split("|")][4] == "100.0"
+
+
+@pytest.mark.parametrize("unit", ["°C", "gray levels"])
+def test_examples_colour_bar_names_the_thermal_unit(unit: str, tmp_path: pathlib.Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    # 8-bit display thermal of an imported dataset is in gray levels, not °C
+    import matplotlib.figure
+
+    from sedift_model.evaluate.plots import Example, plot_examples
+
+    labels: list[str] = []
+    colorbar = matplotlib.figure.Figure.colorbar
+
+    def spy(self: Any, mappable: Any, *args: Any, **kwargs: Any) -> Any:
+        labels.append(kwargs.get("label", ""))
+        return colorbar(self, mappable, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "colorbar", spy)
+    thermal = np.linspace(20.0, 200.0, 24 * 32).reshape(24, 32)
+    ex = Example(title="a", input_image=np.zeros((24, 32, 3), np.uint8), prediction=thermal,
+                 truth=thermal[::-1], thermal_target=True, unit_label=unit)
+    path = plot_examples([ex, ex], tmp_path / "examples.png")
+    assert path.stat().st_size > 100
+    assert labels == [unit, unit]
