@@ -32,6 +32,8 @@ Run by hand: ``python benchmarks/bench_real.py`` (the default recipe, about 10 C
 one run, ``--list`` for the variants. ``--split in-scene`` tests on later frames of the LLVIP
 scene the network trains on (the same fixed camera; 30 train, 5 val, 10 test pairs) instead of
 on unseen scenes: a test of what a few hundred pairs from a handful of cameras can give.
+``--split in-scene --epochs 375 --patience 0`` gives it the 3,000 optimiser steps that 40 epochs
+of about 300 training pairs give (the README's table; about 45 CPU-minutes).
 """
 
 from __future__ import annotations
