@@ -18,13 +18,13 @@ folder gets:
 Early stopping: stop after ``patience`` epochs without a new best monitored value (0 disables
 it), but never after fewer than ``patience_steps`` optimiser steps without one
 (:meth:`TrainConfig.patience_epochs`: on 30 training pairs an epoch is 8 steps; the default
-recipe on new frames of a seen real scene matched no better than the gray image at epoch 40
-and 3x better at epoch 120), at most ``epochs`` epochs; with ``monitor="sift"`` an epoch
-whose validation L1 is the lowest yet also resets the count (the SIFT counts of a small
-validation set are noisy: on the synthetic demo the run stopped at epoch 20 while the
-validation L1 was still falling, 5.4 -> 2.4 °C). Optimiser Adam (betas 0.9, 0.999) with L2
-regularisation (``weight_decay``); the loss is ``alpha * L1 + gamma * gradient L1
-[+ beta * GAN]``; with ``loss="l1+cgan"`` the PatchGAN discriminator is trained alternately
+recipe on new frames of a seen real scene matched no better than the gray image at epoch 40,
+2.6x better at epoch 120 and 8.7x better at epoch 375), at most ``epochs`` epochs; with
+``monitor="sift"`` an epoch whose validation L1 is the lowest yet also resets the count (the
+SIFT counts of a small validation set are noisy: on the synthetic demo the run stopped at epoch
+20 while the validation L1 was still falling, 5.4 -> 2.4 °C). Optimiser Adam (betas 0.9, 0.999)
+with L2 regularisation (``weight_decay``); the loss is ``alpha * L1 + gamma * gradient L1 [+
+beta * GAN]``; with ``loss="l1+cgan"`` the PatchGAN discriminator is trained alternately
 (pix2pix: D on real and detached fake pairs, then G). One run's state and epoch:
 :class:`sedift_model._trainer.Trainer`; the DDP plumbing: :mod:`sedift_model._distributed`.
 
