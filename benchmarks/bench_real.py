@@ -152,7 +152,6 @@ def run_variant(name: str, data: pathlib.Path, work: pathlib.Path, args: argpars
                 ) -> dict[str, Any]:
     """Train and evaluate one variant; returns its figures."""
     from sedift_model.config import TrainConfig
-    from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
     from sedift_model.train import train
 
     h, w = (int(v) for v in args.size.split("x"))
@@ -166,14 +165,23 @@ def run_variant(name: str, data: pathlib.Path, work: pathlib.Path, args: argpars
     cpu = time.process_time() - cpu0
     wall = time.perf_counter() - wall0
     checkpoint = result.best_path if args.checkpoint == "best" else result.last_path
-    report = evaluate(EvaluationConfig(
-        checkpoint=checkpoint, data=data, out=work / name / "eval", split="test",
-        matching=MatchingConfig(features=("sift", "orb")), size=(h, w), n_examples=4,
-        device="cpu", label=name))
     out: dict[str, Any] = {"variant": name, "train_cpu_s": round(cpu, 1),
                            "train_wall_s": round(wall, 1), "epochs": result.epochs,
-                           "best_epoch": result.best_epoch,
-                           "l1": report.l1.l1.get("all"), "eval": str(work / name / "eval")}
+                           "best_epoch": result.best_epoch}
+    return {**out, **judge_checkpoint(checkpoint, data, work / name, (h, w), name)}
+
+
+def judge_checkpoint(checkpoint: pathlib.Path, data: pathlib.Path, work: pathlib.Path,
+                     size_hw: tuple[int, int], label: str) -> dict[str, Any]:
+    """``evaluate`` (SIFT and ORB, test split, at ``size_hw``) and :func:`judge_written` of
+    one checkpoint; the figures :func:`target_table` and :func:`plain_table` print."""
+    from sedift_model.evaluate import EvaluationConfig, MatchingConfig, evaluate
+
+    report = evaluate(EvaluationConfig(
+        checkpoint=checkpoint, data=data, out=work / "eval", split="test",
+        matching=MatchingConfig(features=("sift", "orb")), size=size_hw, n_examples=4,
+        device="cpu", label=label))
+    out: dict[str, Any] = {"l1": report.l1.l1.get("all"), "eval": str(work / "eval")}
     for feature, per in report.matching.items():
         for method, res in per.items():
             out[f"{feature}.{method}"] = {
@@ -182,8 +190,24 @@ def run_variant(name: str, data: pathlib.Path, work: pathlib.Path, args: argpars
                 "auc": res.auc, "images": res.n_images,
                 "correct_per_pair": list(res.correct_per_pair),
                 "matches_per_pair": list(res.matches_per_pair)}
-    out["plain"] = judge_written(checkpoint, data, work / name / "predict")
+    out["plain"] = judge_written(checkpoint, data, work / "predict")
     return out
+
+
+def trained_by_hand(checkpoint: pathlib.Path) -> dict[str, Any]:
+    """The run figures :func:`target_table` prints, for a checkpoint of a run trained by hand
+    (``sedift train``, as the acceptance run of issue 16 does): the checkpoint's epoch, and
+    the run's epochs and wall time from ``last.pt`` beside it (its history); the CPU time is
+    not known."""
+    from sedift_model.checkpoint import checkpoint_info, read_checkpoint
+
+    info = checkpoint_info(read_checkpoint(checkpoint), checkpoint)
+    last = checkpoint.with_name("last.pt")
+    history = (checkpoint_info(read_checkpoint(last), last).history if last.is_file()
+               else info.history)
+    wall = sum(float(row.get("seconds") or 0.0) for row in history)
+    return {"variant": f"{checkpoint} (trained by hand)", "train_cpu_s": None,
+            "train_wall_s": round(wall, 1), "epochs": len(history), "best_epoch": info.epoch}
 
 
 def _plain_features(img: Any, kind: str) -> tuple[Any, Any]:
@@ -343,10 +367,15 @@ def _against(r: dict[str, Any], feature: str, base: str, factor: float) -> str:
     return f"{text} (target {factor:g}x): {verdict}"
 
 
+def _training_time(r: dict[str, Any]) -> str:
+    wall = f"{r['train_wall_s']:.0f} s"
+    return wall if r.get("train_cpu_s") is None else f"{r['train_cpu_s']:.0f} CPU-s ({wall})"
+
+
 def target_table(r: dict[str, Any]) -> str:
     """Markdown rows of one variant against the targets."""
     lines = [f"### {r['variant']}: L1 {r['l1']:.3f}, best epoch {r['best_epoch']} of "
-             f"{r['epochs']}, training {r['train_cpu_s']:.0f} CPU-s ({r['train_wall_s']:.0f} s)",
+             f"{r['epochs']}, training {_training_time(r)}",
              "",
              "| feature | method | correct % | correct | keypoints / img | AUC |",
              "|---|---|---|---|---|---|"]
@@ -394,6 +423,9 @@ def main() -> int:
                    help="evaluate best.pt (the default, what a user evaluates) or last.pt")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="work folder (default: a temporary one, removed at the end)")
+    p.add_argument("--judge", type=pathlib.Path, default=None, metavar="CHECKPOINT",
+                   help="train nothing: judge this checkpoint of a run trained by hand "
+                   "(sedift train) on the test split of --data, at --size")
     args = p.parse_args()
     if args.list:
         for name, overrides in VARIANTS.items():
@@ -416,6 +448,14 @@ def main() -> int:
         if args.oracles:
             size_hw = tuple(int(v) for v in args.size.split("x"))
             print(oracles(data, (size_hw[0], size_hw[1])), flush=True)
+        if args.judge is not None:
+            size_hw = tuple(int(v) for v in args.size.split("x"))
+            r = {**trained_by_hand(args.judge),
+                 **judge_checkpoint(args.judge, data, work / "judge", (size_hw[0], size_hw[1]),
+                                    args.judge.parent.name)}
+            print(target_table(r) + plain_table(r["plain"]), flush=True)
+            (work / "judge.json").write_text(json.dumps(r, indent=1))
+            return 0
         print(f"size {args.size}, width {args.width}, {args.epochs} epochs, "
               f"{args.threads} thread(s), seed {args.seed}\n")
         results = []
