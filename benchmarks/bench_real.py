@@ -34,6 +34,15 @@ scene the network trains on (the same fixed camera; 30 train, 5 val, 10 test pai
 on unseen scenes: a test of what a few hundred pairs from a handful of cameras can give.
 ``--split in-scene --epochs 375 --patience 0`` gives it the 3,000 optimiser steps that 40 epochs
 of about 300 training pairs give (the README's table; about 45 CPU-minutes).
+
+``--judge CHECKPOINT`` trains nothing: it prints both tables for a run trained by hand with
+``sedift train``, the way issue 16's acceptance run trains, e.g. on the synthetic imitation of
+a held-out public set that ``benchmarks/make_synth_heldout.py`` writes (330 scenes never split
+across train and test)::
+
+    python benchmarks/make_synth_heldout.py --out /tmp/heldout
+    sedift train /tmp/heldout/data --out /tmp/heldout/run --size 240x320 --width 0.125 --epochs 40
+    python benchmarks/bench_real.py --data /tmp/heldout/data --judge /tmp/heldout/run/best.pt
 """
 
 from __future__ import annotations

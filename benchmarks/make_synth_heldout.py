@@ -24,8 +24,11 @@ Run by hand, then train and judge as the acceptance run does::
     python benchmarks/make_synth_heldout.py --out /tmp/heldout --captures 330
     python benchmarks/bench_real.py --data /tmp/heldout/data --epochs 40
 
-About 2 CPU-minutes for the data with 330 captures (62 % of it the renderer). What it does
-not imitate: real optics, motion, people, night scenes, JPEG artefacts of the source camera.
+The data take about 2 minutes for 330 captures on the 2-core development machine (half of
+it the renderer). What it does not imitate: real optics and textures, motion, people, night
+scenes, the source camera's own JPEG artefacts. A result on it is a synthetic one: it shows
+that the recipe generalises to scenes it has not seen when the training pairs cover many, not
+that it does so on real images.
 """
 
 from __future__ import annotations

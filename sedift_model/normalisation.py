@@ -199,10 +199,15 @@ class Normalisation:
 
     def from_unit(self, unit: np.ndarray) -> np.ndarray:
         """Network output in [-1, 1] -> target units (°C or intensity for thermal, gray levels
-        for RGB); per image: with the training split's mean and std."""
+        for RGB); per image: with the training split's mean and std, and gray levels
+        (``intensity`` thermal, RGB gray) clipped to 0..255, the range of the 8-bit images
+        they stand for (mean +- 3 std can leave it)."""
         if self.per_image:
-            return (np.asarray(unit, np.float32) * (PER_IMAGE_SPREAD * self.target_std)
-                    + self.target_mean).astype(np.float32)
+            out = (np.asarray(unit, np.float32) * (PER_IMAGE_SPREAD * self.target_std)
+                   + self.target_mean).astype(np.float32)
+            if self.target_unit_key in ("intensity", "gray"):
+                out = np.clip(out, *INTENSITY_RANGE).astype(np.float32)
+            return out
         span = self.target_hi - self.target_lo
         return ((np.asarray(unit, np.float32) + 1.0) * 0.5 * span + self.target_lo).astype(
             np.float32

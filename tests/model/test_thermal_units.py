@@ -96,6 +96,25 @@ def test_per_image_output_is_standardised_again(tmp_path: pathlib.Path) -> None:
     np.testing.assert_array_equal(fixed.output_unit(raw, valid), raw)
 
 
+def test_per_image_gray_levels_stay_in_the_8_bit_range(tmp_path: pathlib.Path) -> None:
+    unit = np.linspace(-1.0, 1.0, 11, dtype=np.float32)
+    for thermal_unit, clipped in (("intensity", True), ("celsius", False)):
+        norm = Normalisation(direction="rgb2thermal", target_lo=0.0, target_hi=255.0,
+                             input_lo=0.0, input_hi=255.0, input_mean=100.0,
+                             thermal_unit=thermal_unit, per_image=True, target_mean=150.0,
+                             target_std=40.0)
+        expected = unit * 120.0 + 150.0  # mean +- 3 std: 30 .. 270
+        out = norm.from_unit(unit)
+        if clipped:  # an 8-bit display image has no level 270
+            np.testing.assert_allclose(out, np.clip(expected, 0.0, 255.0), atol=1e-4)
+        else:  # temperatures are not clipped
+            np.testing.assert_allclose(out, expected, atol=1e-4)
+    rgb = Normalisation(direction="thermal2rgb", target_lo=0.0, target_hi=255.0,
+                        input_lo=0.0, input_hi=40.0, input_mean=20.0, per_image=True,
+                        target_mean=20.0, target_std=30.0)
+    assert float(rgb.from_unit(np.float32(-1.0))) == 0.0  # 20 - 90 is no gray level
+
+
 def test_intensity_prediction_is_an_8_bit_png_at_the_targets_contrast(
         tmp_path: pathlib.Path) -> None:
     import cv2
