@@ -63,6 +63,8 @@ SAMPLES = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "sampl
 #: Variants: TrainConfig overrides of the defaults of ``sedift train``.
 VARIANTS: dict[str, dict[str, Any]] = {
     "default": {},
+    # the defaults without the gradient term (the paper's loss, the defaults' monitor)
+    "default-gamma0": {"gamma": 0.0},
     # the defaults, but best.pt picked by the validation L1 (the paper's monitor)
     "default-monitor-l1": {"monitor": "l1"},
     # the paper's loss and network as they were the defaults before issue 16
@@ -205,9 +207,9 @@ def judge_checkpoint(checkpoint: pathlib.Path, data: pathlib.Path, work: pathlib
 
 def trained_by_hand(checkpoint: pathlib.Path) -> dict[str, Any]:
     """The run figures :func:`target_table` prints, for a checkpoint of a run trained by hand
-    (``sedift train``, as the acceptance run of issue 16 does): the checkpoint's epoch, and
-    the run's epochs and wall time from ``last.pt`` beside it (its history); the CPU time is
-    not known."""
+    (``sedift train``, as the acceptance run of issue 16 does): the run's best epoch (the
+    checkpoint's own epoch when it records none), and its epochs and wall time from
+    ``last.pt`` beside it (its history); the CPU time is not known."""
     from sedift_model.checkpoint import checkpoint_info, read_checkpoint
 
     info = checkpoint_info(read_checkpoint(checkpoint), checkpoint)
@@ -216,7 +218,8 @@ def trained_by_hand(checkpoint: pathlib.Path) -> dict[str, Any]:
                else info.history)
     wall = sum(float(row.get("seconds") or 0.0) for row in history)
     return {"variant": f"{checkpoint} (trained by hand)", "train_cpu_s": None,
-            "train_wall_s": round(wall, 1), "epochs": len(history), "best_epoch": info.epoch}
+            "train_wall_s": round(wall, 1), "epochs": len(history),
+            "best_epoch": info.best_epoch or info.epoch}
 
 
 def _plain_features(img: Any, kind: str) -> tuple[Any, Any]:
