@@ -63,8 +63,8 @@ SAMPLES = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "sampl
 #: Variants: TrainConfig overrides of the defaults of ``sedift train``.
 VARIANTS: dict[str, dict[str, Any]] = {
     "default": {},
-    # the defaults without the gradient term (the paper's loss, the defaults' monitor)
-    "default-gamma0": {"gamma": 0.0},
+    # the defaults with the gradient term as heavy as the L1 (the default before gamma 0)
+    "default-gamma100": {"gamma": 100.0},
     # the defaults, but best.pt picked by the validation L1 (the paper's monitor)
     "default-monitor-l1": {"monitor": "l1"},
     # the paper's loss and network as they were the defaults before issue 16

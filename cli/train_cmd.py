@@ -96,10 +96,10 @@ from sedift_model.choices import ARCHS, HEADS
 @click.option(
     "--gamma",
     type=float,
-    default=100.0,
+    default=0.0,
     show_default=True,
-    help="Weight of the gradient-L1 term (image gradients of prediction vs target): "
-    "rewards sharp edges, where detectors find keypoints (0 = the paper's loss).",
+    help="Weight of the gradient-L1 term (image gradients of prediction vs target), which "
+    "rewards sharp edges (0 = the paper's loss; 100 = as heavy as the L1 term).",
 )
 @click.option(
     "--disc-channels",

@@ -133,8 +133,11 @@ class TrainConfig:
         alpha: Weight of the masked L1 term (paper: 100).
         beta: Weight of the cGAN term when ``loss="l1+cgan"`` (paper: 1).
         gamma: Weight of the masked gradient L1 term (:func:`sedift_model.losses.
-            masked_gradient_l1`), which rewards sharp edges; 0 = the paper's loss. Default 100
-            (as alpha): on the real samples it doubled the keypoints per predicted image.
+            masked_gradient_l1`), which rewards sharp edges. Default 0, the paper's loss: at
+            the training budget of a few hundred pairs (3,000 steps) it matched as well as
+            gamma 100 on SIFT and better on ORB, on real frames of a seen scene and on unseen
+            synthetic scenes (docs/model.md); 100 doubled the keypoints per image at short
+            budgets, without more correct matches.
         disc_channels: Width of the discriminator's first conv (pix2pix: 64).
         normalise: ``"fixed"`` (the paper's: input mean-normalised over the training split,
             target mapped linearly from ``target_range``), ``"per-image"`` (input and target
@@ -186,7 +189,7 @@ class TrainConfig:
     loss: LossName = "l1"
     alpha: float = 100.0
     beta: float = 1.0
-    gamma: float = 100.0
+    gamma: float = 0.0
     disc_channels: int = 64
     normalise: NormaliseMode = "auto"
     monitor: Monitor = "sift"

@@ -124,7 +124,8 @@ def test_patience_is_never_shorter_than_patience_steps(data_dir: pathlib.Path,
 
 
 def test_l1_cgan_trains_the_discriminator(data_dir: pathlib.Path, tmp_path: pathlib.Path) -> None:
-    result = train(_config(data_dir, tmp_path / "gan", epochs=1, loss="l1+cgan"), progress=False)
+    result = train(_config(data_dir, tmp_path / "gan", epochs=1, loss="l1+cgan", gamma=100.0),
+                   progress=False)
     row = result.history[0]
     assert row["train_gan_d"] > 0 and row["train_gan_g"] > 0
     assert row["train_loss"] == pytest.approx(
