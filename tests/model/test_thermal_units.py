@@ -96,7 +96,7 @@ def test_per_image_output_is_standardised_again(tmp_path: pathlib.Path) -> None:
     np.testing.assert_array_equal(fixed.output_unit(raw, valid), raw)
 
 
-def test_per_image_gray_levels_stay_in_the_8_bit_range(tmp_path: pathlib.Path) -> None:
+def test_per_image_gray_levels_stay_in_the_8_bit_range() -> None:
     unit = np.linspace(-1.0, 1.0, 11, dtype=np.float32)
     for thermal_unit, clipped in (("intensity", True), ("celsius", False)):
         norm = Normalisation(direction="rgb2thermal", target_lo=0.0, target_hi=255.0,
