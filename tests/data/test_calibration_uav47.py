@@ -79,6 +79,20 @@ def test_the_detector_finds_the_recorded_corners_again(
     record.assert_same_detections(got, want, xy_tol_px=record.corner_tolerance_px(doc))
 
 
+def test_the_detection_does_not_depend_on_what_ran_before(
+    shared_samples: pathlib.Path, recorded
+) -> None:
+    import cv2
+
+    doc, views = recorded
+    want = [v for v in views if v.name == "Img08"]
+    # another state of OpenCV's global RNG, as any earlier OpenCV work in the process leaves
+    # it: Img08's thermal view then gave 6 candidates instead of the recorded 7
+    cv2.setRNGSeed(12345)
+    got = record.detect(shared_samples, SET, ["Img08"])
+    record.assert_same_detections(got, want, xy_tol_px=record.corner_tolerance_px(doc))
+
+
 def test_uav47_defaults_keep_all_pairs_and_match_plain_opencv(uav47) -> None:
     res, ref = uav47
     assert len(res.views) == 47
