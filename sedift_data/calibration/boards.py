@@ -236,6 +236,9 @@ def detect_board(
             without a board). It also drops real low-contrast heated boards early, so the
             thermal tries run without it.
 
+    The same inputs give the same detection whatever ran before: OpenCV's global RNG is
+    reset first (``cv2.setRNGSeed(-1)``), a side effect on it.
+
     Returns:
         The detection, or None when the board is not found.
 
@@ -246,6 +249,10 @@ def detect_board(
 
     if gray.dtype != np.uint8 or gray.ndim != 2:
         raise ValueError(f"detect_board needs a (H, W) uint8 image, got {gray.dtype} {gray.shape}")
+    # OpenCV's detectors draw from its global RNG: without a fixed start a detection depended
+    # on what the process had run before (a thermal view of the UAV set gave 6 or 7
+    # candidates, and a test failed now and then). With it, it depends on its inputs alone.
+    cv2.setRNGSeed(-1)
     all_ids = np.arange(board.n_points, dtype=np.int64)
     if board.kind in ("circles", "acircles"):
         xy = _circles(gray, board)

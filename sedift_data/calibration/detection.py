@@ -178,18 +178,11 @@ def detect_candidates(
 ) -> list[Candidate]:
     """Every detection of the board in one image (see the module docstring), unscored.
 
-    The same image gives the same candidates whatever ran before: OpenCV's global RNG is
-    reset first (``cv2.setRNGSeed(-1)``), a side effect on it.
-
     Returns:
         The candidates (empty when the board is not found), in the order they were found.
     """
     import cv2
 
-    # OpenCV's detectors draw from its global RNG: without a fixed start the candidates of one
-    # image depended on what the process had run before (a thermal view of the UAV set gave
-    # 6 or 7, and a test failed now and then). With it they depend on the image alone.
-    cv2.setRNGSeed(-1)
     thermal = modality == "thermal"
     fast = not thermal
     locate, last_resort, scoring = _methods(detector, board)

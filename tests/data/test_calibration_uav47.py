@@ -86,11 +86,12 @@ def test_the_detection_does_not_depend_on_what_ran_before(
 
     doc, views = recorded
     want = [v for v in views if v.name == "Img08"]
-    # another state of OpenCV's global RNG, as any earlier OpenCV work in the process leaves
-    # it: Img08's thermal view then gave 6 candidates instead of the recorded 7
-    cv2.setRNGSeed(12345)
-    got = record.detect(shared_samples, SET, ["Img08"])
-    record.assert_same_detections(got, want, xy_tol_px=record.corner_tolerance_px(doc))
+    # other states of OpenCV's global RNG, as earlier OpenCV work in the process leaves it:
+    # Img08's thermal view gave 6 or 7 candidates depending on it
+    for seed in (0, 1, 12345, -1):
+        cv2.setRNGSeed(seed)
+        got = record.detect(shared_samples, SET, ["Img08"])
+        record.assert_same_detections(got, want, xy_tol_px=record.corner_tolerance_px(doc))
 
 
 def test_uav47_defaults_keep_all_pairs_and_match_plain_opencv(uav47) -> None:
