@@ -52,11 +52,12 @@ import hashlib
 import json
 import pathlib
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 from typing import Any
+
+from make_synth_heldout import run_cli  # the sibling script (benchmarks/ is on sys.path)
 
 SAMPLES = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "samples" / "aligned"
 
@@ -148,13 +149,8 @@ def make_samples_dataset(out: pathlib.Path, split: str = "scenes") -> pathlib.Pa
     ``intensity``. Training and evaluation then down-scale to ``--size``."""
     out.parent.mkdir(parents=True, exist_ok=True)
     pairs = write_pairs_csv(SAMPLES.resolve(), out.parent / "pairs.csv", split)
-    exe = pathlib.Path(sys.executable).with_name("sedift-data")
-    cmd = [str(exe) if exe.exists() else "sedift-data", "import-aligned", str(SAMPLES.resolve()),
-           "--pair-by", "csv", "--pairs", str(pairs), "--dataset", "llvip+vifb",
-           "--no-progress", "--out", str(out)]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise SystemExit(f"import-aligned failed ({done.returncode}):\n{done.stdout}{done.stderr}")
+    run_cli("sedift-data", "import-aligned", str(SAMPLES.resolve()), "--pair-by", "csv",
+            "--pairs", str(pairs), "--dataset", "llvip+vifb", "--no-progress", "--out", str(out))
     print(f"data: {out} (sedift-data import-aligned --pair-by csv --pairs {pairs})")
     return out
 

@@ -83,7 +83,9 @@ def _valid_rectangle(masks: list[np.ndarray]) -> tuple[int, int, int, int]:
     raise SystemExit("no rectangle is valid in every registered thermal image")
 
 
-def _run(*cmd: str) -> None:
+def run_cli(*cmd: str) -> None:
+    """Run one of the project's commands (``sedift-data ...``), the one installed beside this
+    Python when there is one; its output becomes the SystemExit message when it fails."""
     exe = pathlib.Path(sys.executable).with_name(cmd[0])
     done = subprocess.run([str(exe) if exe.exists() else cmd[0], *cmd[1:]],
                           capture_output=True, text=True)
@@ -101,13 +103,14 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
         shutil.rmtree(out)
     out.mkdir(parents=True)
     session, built, exported = out / "session", out / "built", out / "exported"
-    _run("sedift-data", "synth", str(session), "--captures", str(captures), "--boards", "0",
-         "--seed", str(seed), "--quiet")
-    _run("sedift-data", "build-dataset", str(session / "captures"),
-         "--rig", str(session / "rig-truth.json"), "--weather",
-         f"csv:{session / 'weather.csv'}", "--store", str(out / "weather.sqlite"),
-         "--out", str(built), "--no-progress")
-    _run("sedift-data", "export", str(built), str(exported), "--format", "folders", "--no-progress")
+    run_cli("sedift-data", "synth", str(session), "--captures", str(captures), "--boards", "0",
+            "--seed", str(seed), "--quiet")
+    run_cli("sedift-data", "build-dataset", str(session / "captures"),
+            "--rig", str(session / "rig-truth.json"), "--weather",
+            f"csv:{session / 'weather.csv'}", "--store", str(out / "weather.sqlite"),
+            "--out", str(built), "--no-progress")
+    run_cli("sedift-data", "export", str(built), str(exported), "--format", "folders",
+            "--no-progress")
     with open(exported / "pairs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     temps = [cv2.imread(str(exported / r["thermal"]), cv2.IMREAD_UNCHANGED) for r in rows]
@@ -125,9 +128,9 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
         lines.append(f"visible/{name},infrared/{name},{row['category']}")
     (src / "pairs.csv").write_text("\n".join(lines) + "\n")
     data = out / "data"
-    _run("sedift-data", "import-aligned", str(src), "--pair-by", "csv", "--pairs",
-         str(src / "pairs.csv"), "--split", "hash", "--fractions", fractions,
-         "--no-progress", "--out", str(data))
+    run_cli("sedift-data", "import-aligned", str(src), "--pair-by", "csv", "--pairs",
+            str(src / "pairs.csv"), "--split", "hash", "--fractions", fractions,
+            "--no-progress", "--out", str(data))
     print(f"data: {data} ({len(rows)} pairs, {y1 - y0}x{x1 - x0} crop, plateau AGC)")
     return data
 
