@@ -21,7 +21,8 @@ install: $(STAMP)
 MYPY_PATH := $(VENV)/mypy-path
 
 # Lint and types, zero findings (config in pyproject.toml): ruff over everything, mypy over
-# sedift_data and sedift_model, then over the CLI (its imports of the packages checked silently).
+# sedift_data, sedift_model and benchmarks, then over the CLI (its imports of the packages checked
+# silently).
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m mypy

@@ -35,7 +35,12 @@ import shutil
 import statistics
 import sys
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any, TypeVar
+
+_In = TypeVar("_In")
+_Out = TypeVar("_Out")
 
 
 def _cpu_s() -> float:
@@ -49,9 +54,10 @@ def _median_ms(values: list[float]) -> float:
     return 1000.0 * statistics.median(values)
 
 
-def _stage(fn, items):  # type: ignore[no-untyped-def]
+def _stage(fn: Callable[[_In], _Out], items: Iterable[_In]) -> tuple[float, list[_Out]]:
     """(median CPU s per call, results)."""
-    cpu, out = [], []
+    cpu: list[float] = []
+    out: list[_Out] = []
     for item in items:
         c0 = time.process_time()
         out.append(fn(item))
@@ -139,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     for key in ("thermal_min_c", "thermal_max_c"):
         meta.pop(key, None)
 
-    def encode(pair):  # type: ignore[no-untyped-def]
+    def encode(pair: Any) -> Any:
         return encode_sample(
             rgb=pair.rgb, thermal=pair.thermal, raw=pair.raw, valid=pair.valid,
             weather=tiny["weather"], weather_interpolated=tiny["weather_interpolated"],

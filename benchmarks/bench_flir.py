@@ -12,6 +12,7 @@ floor measured here in the same run.
 from __future__ import annotations
 
 import argparse
+import functools
 import pathlib
 import statistics
 import sys
@@ -72,6 +73,16 @@ def _one_pro_file(folder: pathlib.Path) -> pathlib.Path:
     )
 
 
+def _decoded(buf: np.ndarray) -> np.ndarray:
+    """``cv2.imdecode(buf, IMREAD_UNCHANGED)``; raises when OpenCV cannot decode it."""
+    import cv2
+
+    image = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise RuntimeError("OpenCV could not decode the raw PNG")
+    return image
+
+
 def _cases(path: pathlib.Path) -> dict[str, Callable[[], object]]:
     """read_flir, and the floor's steps done with OpenCV/numpy directly on the same file."""
     import cv2
@@ -82,8 +93,11 @@ def _cases(path: pathlib.Path) -> dict[str, Callable[[], object]]:
 
     data = path.read_bytes()
     stream = C.parse_fff(C.join_chunks(C.scan_jpeg(data).flir_chunks))
-    png = np.frombuffer(stream.payload(stream.first(C.RAW_DATA))[32:], np.uint8)
-    jpg = np.frombuffer(stream.payload(stream.first(C.EMBEDDED_IMAGE))[32:], np.uint8)
+    raw_rec, jpg_rec = stream.first(C.RAW_DATA), stream.first(C.EMBEDDED_IMAGE)
+    if raw_rec is None or jpg_rec is None:
+        raise SystemExit(f"{path}: no raw data or no embedded image record")
+    png = np.frombuffer(stream.payload(raw_rec)[32:], np.uint8)
+    jpg = np.frombuffer(stream.payload(jpg_rec)[32:], np.uint8)
     im = read_flir(path)
     return {
         "read_flir: visible + raw + °C": lambda: read_flir(path),
@@ -92,9 +106,7 @@ def _cases(path: pathlib.Path) -> dict[str, Callable[[], object]]:
             C.join_chunks(C.scan_jpeg(path.read_bytes()).flir_chunks)
         ),
         PIECE + "cv2.imdecode embedded JPEG": lambda: cv2.imdecode(jpg, cv2.IMREAD_COLOR),
-        PIECE + "cv2.imdecode raw PNG + byteswap": lambda: cv2.imdecode(
-            png, cv2.IMREAD_UNCHANGED
-        ).byteswap(),
+        PIECE + "cv2.imdecode raw PNG + byteswap": lambda: _decoded(png).byteswap(),
         PIECE + "raw -> °C (float32)": lambda: raw_to_temp_c(im.raw, im.params),
     }
 
@@ -117,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((label, PIECE + "sum of the pieces (this run's floor)", floor))
         if SAMPLES.is_dir():
             paths = sorted(SAMPLES.glob("*.jpg"))
-            medians = _medians_ms({p.name: (lambda p=p: read_flir(p)) for p in paths}, args.repeats)
+            medians = _medians_ms({p.name: functools.partial(read_flir, p) for p in paths},
+                                  args.repeats)
             rows += [(name, "read_flir: visible + raw + °C", ms) for name, ms in medians.items()]
 
     width = max(len(r[0]) for r in rows)

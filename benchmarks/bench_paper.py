@@ -34,11 +34,12 @@ import shutil
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
 # The paper's figures (RGB-Thermal; L1 "All" column, AUC/EER of tables sediftresultsA/B)
-PAPER = {
+PAPER: dict[str, dict[str, Any]] = {
     "l1_all": {"Regular, L1": 0.14, "Augmented, L1": 0.13},
     "auc": {"sift": {"no prediction": 0.15, "Regular, L1": 0.61, "Augmented, L1": 0.67},
             "orb": {"no prediction": 0.18, "Regular, L1": 0.45, "Augmented, L1": 0.48}},
@@ -260,7 +261,7 @@ def run_seed(args: argparse.Namespace, seed: int, work: pathlib.Path) -> dict:
         reports.append(work / "eval" / arch)
     cmp = compare_reports(reports, out=work / "compare")
     reg, aug = cmp.reports
-    fig: dict[str, object] = {"l1": (reg.l1.l1["all"], aug.l1.l1["all"])}
+    fig: dict[str, Any] = {"l1": (reg.l1.l1["all"], aug.l1.l1["all"])}
     claims = {"L1: augmented < regular": aug.l1.l1["all"] < reg.l1.l1["all"]}
     for f in ("sift", "orb"):
         base = aug.matching[f]["no_prediction"]

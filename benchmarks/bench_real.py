@@ -221,7 +221,8 @@ def trained_by_hand(checkpoint: pathlib.Path) -> dict[str, Any]:
 def _plain_features(img: Any, kind: str) -> tuple[Any, Any]:
     import cv2
 
-    det = cv2.SIFT_create() if kind == "sift" else cv2.ORB_create(nfeatures=500)
+    det = (cv2.SIFT_create() if kind == "sift"  # type: ignore[attr-defined]  # not in the stubs
+           else cv2.ORB_create(nfeatures=500))  # type: ignore[attr-defined]
     smooth = cv2.bilateralFilter(img, 9, 75, 75)
     kps = sorted(det.detect(smooth, None), key=lambda k: -k.response)[:100]
     return det.compute(smooth, kps)
@@ -278,6 +279,8 @@ def judge_written(checkpoint: pathlib.Path, data: pathlib.Path, out: pathlib.Pat
     for item in result.items:
         k = int(str(item.source).rsplit("#", 1)[1])  # "dataset/split#index"
         p = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
+        if p is None:
+            raise SystemExit(f"{item.outputs['png']}: sedift predict wrote no readable PNG")
         g, t = _gray_and_thermal_u8(test[k], p.shape[:2])
         pred.append(p if p.dtype == np.uint8 else (p // 257).astype(np.uint8))
         gray.append(g)

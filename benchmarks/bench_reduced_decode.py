@@ -40,7 +40,7 @@ def _psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _sift_stats(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    sift = cv2.SIFT_create(nfeatures=1000)
+    sift = cv2.SIFT_create(nfeatures=1000)  # type: ignore[attr-defined]  # not in the stubs
     ga, gb = cv2.cvtColor(a, cv2.COLOR_RGB2GRAY), cv2.cvtColor(b, cv2.COLOR_RGB2GRAY)
     ka, da = sift.detectAndCompute(ga, None)
     kb, db = sift.detectAndCompute(gb, None)
@@ -58,7 +58,10 @@ def _sift_stats(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 def _reencoded(rgb: np.ndarray, quality: int = 95) -> np.ndarray:
     """The image after one more JPEG round trip: a baseline for how fragile SIFT is."""
     _ok, buf = cv2.imencode(".jpg", rgb[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
-    return cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1]
+    decoded = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    if decoded is None:
+        raise RuntimeError("OpenCV could not decode the JPEG it had just encoded")
+    return decoded[..., ::-1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         files.append((real, read_rig("flir-one-pro")))
 
     rows = []
-    cpu_full, cpu_red = [], []
+    cpu_full: list[float] = []
+    cpu_red: list[float] = []
     for path, r in files:
         registrar = Registrar(r)
         head = read_capture(path, decode_visible=False)
@@ -99,11 +103,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{Path(path).name}: visible {full_cap.visible_size_wh} is too small to halve "
                   "for the 640x480 grid: decoded at full size")
             continue
-        for opts, bucket in (({}, cpu_full), ({"visible_min_size_wh": grid_wh}, cpu_red)):
-            registrar.register(read_capture(path, **opts))  # warm the maps of this size
+        for min_wh, bucket in ((None, cpu_full), (grid_wh, cpu_red)):
+            # warm the maps of this size, then time
+            registrar.register(read_capture(path, visible_min_size_wh=min_wh))
             c0 = time.process_time()
             for _ in range(3):
-                registrar.register(read_capture(path, **opts))
+                registrar.register(read_capture(path, visible_min_size_wh=min_wh))
             bucket.append((time.process_time() - c0) / 3)
         del head
         full, red = registrar.register(full_cap), registrar.register(red_cap)

@@ -139,6 +139,14 @@ def _read(path: pathlib.Path, n: int, rng: np.random.Generator) -> tuple[float, 
     return time.perf_counter() - start, time.process_time() - cpu
 
 
+def _filters(option: str | dict) -> str | dict:
+    """The write filters of an :data:`OPTIONS` entry (its per-dataset dict with the small
+    weather datasets left at the default)."""
+    if isinstance(option, str):
+        return option
+    return {**option, "weather": {}, "weather_interpolated": {}}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=32, help="samples per shard (default 32)")
@@ -155,10 +163,7 @@ def main() -> None:
     samples = [realistic_sample(rng, i) for i in range(args.n)]
     if args.rewrite:
         name, path = args.rewrite
-        option = OPTIONS[name]
-        filters: str | dict = option if isinstance(option, str) else {
-            **option, "weather": {}, "weather_interpolated": {}
-        }
+        filters = _filters(OPTIONS[name])
         # give this process another history first, as a build worker has: here, a small
         # indexed PyTables table and another shard (they leave other data on the C stack,
         # where liblzf keeps its uninitialised hash table)
@@ -184,9 +189,7 @@ def main() -> None:
         for name, option in OPTIONS.items():
             if args.only and name not in args.only:
                 continue
-            filters: str | dict = option if isinstance(option, str) else {
-                **option, "weather": {}, "weather_interpolated": {}
-            }
+            filters = _filters(option)
             slug = name.replace(" ", "").replace("+", "_").replace("(", "_").replace(")", "")
             slug = slug.replace(",", "_")
             first = root / slug / "a" / "urban-00000.h5"

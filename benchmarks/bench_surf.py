@@ -100,7 +100,7 @@ def main() -> None:
     args = ap.parse_args()
     cv2.setNumThreads(1)
     images, source = _images(args.images)
-    sift = cv2.SIFT_create()
+    sift = cv2.SIFT_create()  # type: ignore[attr-defined]  # missing from the cv2 stubs
     surf = Surf()
 
     def run_sift(img: np.ndarray) -> int:

@@ -51,7 +51,7 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
     ]
     with tempfile.TemporaryDirectory() as tmp:
         for category in ("urban", "nature", "object"):
-            scene = make_scene(category, np.random.default_rng(7))  # type: ignore[arg-type]
+            scene = make_scene(category, np.random.default_rng(7))
             rng = np.random.default_rng(1)
             hits = renderer.cast_rgb(scene)
             thermal = renderer.render_thermal(scene, terms, air_c=9.0, noise_k=0.07, rng=rng)
@@ -61,17 +61,18 @@ def _stage_table(repeats: int) -> list[tuple[str, float, float]]:
             params = radiometric_params(air_c=9.0, distance_m=10.0)
             raw = temp_c_to_raw(thermal.stored, params, as_uint16=True)
             stages: dict[str, Callable[[], object]] = {
-                "cast rgb 1080x1440": lambda s=scene: renderer.cast_rgb(s),
-                "shade visible (to uint8)": lambda s=scene, h=hits: shade_visible(
-                    s, h, renderer.rgb_rays, exposure=1.0, cloudiness=0.3
+                # (each timed call of a stage with noise draws from the stage's one generator)
+                "cast rgb 1080x1440": functools.partial(renderer.cast_rgb, scene),
+                "shade visible (to uint8)": functools.partial(
+                    shade_visible, scene, hits, renderer.rgb_rays, exposure=1.0, cloudiness=0.3
                 ),
-                "thermal field (cast 480x640, model, blur, noise, 4x)": lambda s=scene: (
-                    renderer.render_thermal(
-                        s, terms, air_c=9.0, noise_k=0.07, rng=np.random.default_rng(2)
-                    )
+                "thermal field (cast 480x640, model, blur, noise, 4x)": functools.partial(
+                    renderer.render_thermal, scene, terms, air_c=9.0, noise_k=0.07,
+                    rng=np.random.default_rng(2),
                 ),
-                "truth points": lambda s=scene, th=thermal: _sample_points(
-                    rig, s, th, terms, air_c=9.0, layout="flir", rng=np.random.default_rng(3)
+                "truth points": functools.partial(
+                    _sample_points, rig, scene, thermal, terms, air_c=9.0, layout="flir",
+                    rng=np.random.default_rng(3),
                 ),
                 "write FLIR JPEG (encode visible, raw PNG, render)": functools.partial(
                     write_flir_jpeg,

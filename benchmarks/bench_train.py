@@ -199,10 +199,10 @@ def main() -> None:
         )
         print("| output size | workers | samples/s |")
         print("|---|---|---|")
-        for size in (None, (96, 128)):
+        for out_size in (None, (96, 128)):
             for workers in (0, 1, 2):
-                rate = bench_loader(data, size=size, workers=workers, batch=4)
-                label = "480x640" if size is None else f"{size[0]}x{size[1]}"
+                rate = bench_loader(data, size=out_size, workers=workers, batch=4)
+                label = "480x640" if out_size is None else f"{out_size[0]}x{out_size[1]}"
                 print(f"| {label} | {workers} | {rate:.1f} |", flush=True)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -24,7 +25,7 @@ import numpy as np
 from sedift_data.weather import WeatherClient, WeatherConfig, WeatherQuery
 
 
-def _timeit(fn, n: int) -> float:  # type: ignore[no-untyped-def]
+def _timeit(fn: Callable[[], object], n: int) -> float:
     t0 = time.perf_counter()
     for _ in range(n):
         fn()

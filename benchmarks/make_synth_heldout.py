@@ -39,6 +39,7 @@ import pathlib
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -71,9 +72,14 @@ def plateau_agc(temp_c: np.ndarray, bins: int = 512, plateau: float = 0.01) -> n
     return np.clip(np.rint(np.interp(t, edges, curve) * 255.0), 0, 255).astype(np.uint8)
 
 
-def _valid_rectangle(masks: list[np.ndarray]) -> tuple[int, int, int, int]:
-    """The largest centred 4:3-ish rectangle (y0, y1, x0, x1) valid in every mask."""
-    both = np.logical_and.reduce(masks)
+def _valid_rectangle(masks: Iterable[np.ndarray]) -> tuple[int, int, int, int]:
+    """The largest centred 4:3-ish rectangle (y0, y1, x0, x1) valid in every mask (one mask
+    in memory at a time besides their running intersection)."""
+    both: np.ndarray | None = None
+    for mask in masks:
+        both = mask.copy() if both is None else np.logical_and(both, mask, out=both)
+    if both is None or not both.any():
+        raise SystemExit("no pixel is valid in every registered thermal image")
     rows, cols = np.where(both.any(1))[0], np.where(both.any(0))[0]
     y0, y1, x0, x1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
     for m in range(0, min(y1 - y0, x1 - x0) // 2):
@@ -81,6 +87,16 @@ def _valid_rectangle(masks: list[np.ndarray]) -> tuple[int, int, int, int]:
         if both[box[0]:box[1], box[2]:box[3]].all():
             return box
     raise SystemExit("no rectangle is valid in every registered thermal image")
+
+
+def _imread(path: pathlib.Path, flags: int) -> np.ndarray:
+    """``cv2.imread`` that names the file it cannot read."""
+    import cv2
+
+    image = cv2.imread(str(path), flags)
+    if image is None:
+        raise SystemExit(f"{path}: not a readable image")
+    return image
 
 
 def run_cli(*cmd: str) -> None:
@@ -113,18 +129,21 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
             "--no-progress")
     with open(exported / "pairs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    temps = [cv2.imread(str(exported / r["thermal"]), cv2.IMREAD_UNCHANGED) for r in rows]
-    y0, y1, x0, x1 = _valid_rectangle([np.isfinite(t) for t in temps])
+    def thermal_c(row: dict[str, str]) -> np.ndarray:
+        return _imread(exported / row["thermal"], cv2.IMREAD_UNCHANGED)
+
+    y0, y1, x0, x1 = _valid_rectangle(np.isfinite(thermal_c(r)) for r in rows)
     src = out / "public"
     (src / "visible").mkdir(parents=True)
     (src / "infrared").mkdir()
     lines = ["rgb,thermal,category"]
     jpeg = [cv2.IMWRITE_JPEG_QUALITY, 92]
-    for i, (row, temp_c) in enumerate(zip(rows, temps, strict=True)):
-        rgb = cv2.imread(str(exported / row["rgb"]), cv2.IMREAD_COLOR)[y0:y1, x0:x1]
+    for i, row in enumerate(rows):
+        rgb = _imread(exported / row["rgb"], cv2.IMREAD_COLOR)[y0:y1, x0:x1]
         name = f"{i:05d}.jpg"
         cv2.imwrite(str(src / "visible" / name), rgb, jpeg)
-        cv2.imwrite(str(src / "infrared" / name), plateau_agc(temp_c[y0:y1, x0:x1]), jpeg)
+        cv2.imwrite(str(src / "infrared" / name), plateau_agc(thermal_c(row)[y0:y1, x0:x1]),
+                    jpeg)
         lines.append(f"visible/{name},infrared/{name},{row['category']}")
     (src / "pairs.csv").write_text("\n".join(lines) + "\n")
     data = out / "data"

@@ -62,3 +62,18 @@ def test_the_crop_is_valid_in_every_mask(heldout: ModuleType) -> None:
     y0, y1, x0, x1 = heldout._valid_rectangle([a, b])
     assert a[y0:y1, x0:x1].all() and b[y0:y1, x0:x1].all()
     assert (y1 - y0) * (x1 - x0) >= 0.8 * 38 * 52  # most of the common area is kept
+
+
+def test_the_crop_reads_masks_one_at_a_time(heldout: ModuleType) -> None:
+    a = np.zeros((48, 64), bool)
+    a[4:44, 6:60] = True
+    b = np.zeros((48, 64), bool)
+    b[6:46, 2:58] = True
+    kept = a.copy()
+    # a generator (the script reads each thermal image as it goes) gives the list's answer
+    assert heldout._valid_rectangle(m for m in (a, b)) == heldout._valid_rectangle([a, b])
+    assert (a == kept).all()  # the first mask is not overwritten by the intersection
+    with pytest.raises(SystemExit, match="no pixel is valid"):
+        heldout._valid_rectangle([a, ~a])
+    with pytest.raises(SystemExit, match="no pixel is valid"):
+        heldout._valid_rectangle([])
