@@ -129,6 +129,7 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
             "--no-progress")
     with open(exported / "pairs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
+
     def thermal_c(row: dict[str, str]) -> np.ndarray:
         return _imread(exported / row["thermal"], cv2.IMREAD_UNCHANGED)
 
