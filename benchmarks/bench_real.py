@@ -57,7 +57,7 @@ import tempfile
 import time
 from typing import Any
 
-from make_synth_heldout import run_cli  # the sibling script (benchmarks/ is on sys.path)
+from make_synth_heldout import read_image, run_cli  # the sibling script (on sys.path)
 
 SAMPLES = pathlib.Path(__file__).resolve().parents[1] / ".." / "shared" / "samples" / "aligned"
 
@@ -278,9 +278,7 @@ def judge_written(checkpoint: pathlib.Path, data: pathlib.Path, out: pathlib.Pat
     pred, truth, gray = [], [], []
     for item in result.items:
         k = int(str(item.source).rsplit("#", 1)[1])  # "dataset/split#index"
-        p = cv2.imread(str(item.outputs["png"]), cv2.IMREAD_UNCHANGED)
-        if p is None:
-            raise SystemExit(f"{item.outputs['png']}: sedift predict wrote no readable PNG")
+        p = read_image(item.outputs["png"], cv2.IMREAD_UNCHANGED)
         g, t = _gray_and_thermal_u8(test[k], p.shape[:2])
         pred.append(p if p.dtype == np.uint8 else (p // 257).astype(np.uint8))
         gray.append(g)

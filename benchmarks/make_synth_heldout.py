@@ -89,7 +89,7 @@ def _valid_rectangle(masks: Iterable[np.ndarray]) -> tuple[int, int, int, int]:
     raise SystemExit("no rectangle is valid in every registered thermal image")
 
 
-def _imread(path: pathlib.Path, flags: int) -> np.ndarray:
+def read_image(path: pathlib.Path, flags: int) -> np.ndarray:
     """``cv2.imread`` that names the file it cannot read."""
     import cv2
 
@@ -131,7 +131,7 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
         rows = list(csv.DictReader(f))
 
     def thermal_c(row: dict[str, str]) -> np.ndarray:
-        return _imread(exported / row["thermal"], cv2.IMREAD_UNCHANGED)
+        return read_image(exported / row["thermal"], cv2.IMREAD_UNCHANGED)
 
     y0, y1, x0, x1 = _valid_rectangle(np.isfinite(thermal_c(r)) for r in rows)
     src = out / "public"
@@ -140,7 +140,7 @@ def make_heldout(out: pathlib.Path, captures: int, seed: int,
     lines = ["rgb,thermal,category"]
     jpeg = [cv2.IMWRITE_JPEG_QUALITY, 92]
     for i, row in enumerate(rows):
-        rgb = _imread(exported / row["rgb"], cv2.IMREAD_COLOR)[y0:y1, x0:x1]
+        rgb = read_image(exported / row["rgb"], cv2.IMREAD_COLOR)[y0:y1, x0:x1]
         name = f"{i:05d}.jpg"
         cv2.imwrite(str(src / "visible" / name), rgb, jpeg)
         cv2.imwrite(str(src / "infrared" / name), plateau_agc(thermal_c(row)[y0:y1, x0:x1]),
