@@ -92,3 +92,25 @@ def test_errors_are_one_clean_line(tmp_path: pathlib.Path) -> None:
     assert runner.invoke(cli, args).exit_code == 0
     again = runner.invoke(cli, args)
     assert again.exit_code == 1 and "--resume" in again.output
+
+
+def test_the_option_defaults_are_train_configs() -> None:
+    # the CLI spells its defaults out for --help; they must be TrainConfig's, or a Python
+    # user and a command-line user train different recipes (gamma changed in both places)
+    import dataclasses
+
+    from sedift_cli.train_cmd import train as command
+    from sedift_model import TrainConfig
+
+    fields = {f.name: f.default for f in dataclasses.fields(TrainConfig)
+              if f.default is not dataclasses.MISSING}
+    # resolved by the command itself, not defaults of the config: 0 = the CPUs allowed,
+    # None = when the samples fit
+    resolved_by_the_command = {"threads", "cache"}
+    checked = []
+    for param in command.params:
+        if param.name in fields and param.name not in resolved_by_the_command \
+                and not getattr(param, "is_flag", False):
+            assert param.default == fields[param.name], param.name
+            checked.append(param.name)
+    assert {"gamma", "alpha", "beta", "epochs", "patience", "monitor", "normalise"} <= set(checked)
